@@ -5,11 +5,12 @@ SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.lock | cut -c1-12)
+CHECKOUT := $(VENV)/.checkout-on-path
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
 .PHONY: venv demo test bench flight clean
 
-venv: $(STAMP)
+venv: $(CHECKOUT)
 
 $(STAMP): requirements.lock
 	rm -f $(VENV)/.installed-*
@@ -18,16 +19,21 @@ $(STAMP): requirements.lock
 	$(VENV)/bin/python -m pip install -q --disable-pip-version-check --no-input -r requirements.lock
 	touch $@
 
-demo: $(STAMP)
-	$(VENV)/bin/python -m forrocket_ros.demo $(ARGS)
+# this checkout on the venv's path, so `python -m forrocket_ros...` works from any directory
+$(CHECKOUT): $(STAMP)
+	echo "$(CURDIR)" > "$$($(VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/forrocket_ros-checkout.pth"
+	touch $@
 
-flight: $(STAMP)
-	$(VENV)/bin/python -m forrocket_ros.batch $(ARGS)
+demo: $(CHECKOUT)
+	$(VENV)/bin/python -m forrocket_ros.ros.demo $(ARGS)
 
-test: $(STAMP)
+flight: $(CHECKOUT)
+	$(VENV)/bin/python -m forrocket_ros.cli.batch $(ARGS)
+
+test: $(CHECKOUT)
 	$(VENV)/bin/python -m pytest -q test $(ARGS)
 
-bench: $(STAMP)
+bench: $(CHECKOUT)
 	for b in bench/bench_*.py; do echo "== $$b"; PYTHONPATH=$(CURDIR) $(VENV)/bin/python $$b || exit 1; done
 
 clean:

@@ -27,10 +27,10 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'sim = forrocket_ros.node:main',
-            'flight = forrocket_ros.batch:main',
-            'avionics = forrocket_ros.avionics:main',
-            'mavlink_bridge = forrocket_ros.mavlink.cli:main',
+            'sim = forrocket_ros.ros.node:main',
+            'flight = forrocket_ros.cli.batch:main',
+            'avionics = forrocket_ros.ros.avionics:main',
+            'mavlink_bridge = forrocket_ros.cli.mavlink_bridge:main',
         ],
     },
 )

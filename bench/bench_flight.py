@@ -2,7 +2,7 @@
 Benchmark of the flight core: batch flight wall time and the fixed-1 ms stepping rate.
 
 1. The whole ForRocket sample flight as ONE process, Python start-up included:
-   ``python -m forrocket_ros.batch <sample> --quiet`` spawned several times (min / median
+   ``python -m forrocket_ros.cli.batch <sample> --quiet`` spawned several times (min / median
    wall time), as given (the file's 100 s cap) and to the landing (``--end-time 1000``),
    with 0.1 s output (the file's Time Step); also with the CSV trajectory written.
 2. ``Flight.advance_to(t + 0.001)`` followed by ``truth()`` (the node's and the sensors'
@@ -22,9 +22,7 @@ import time
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
-SAMPLE = Path('/work/shared/data/forrocket-sample/sample_config_solver.json')
-if not SAMPLE.is_file():
-    SAMPLE = REPO.parent / 'shared/data/forrocket-sample' / SAMPLE.name
+SAMPLE = REPO / 'test' / 'data' / 'forrocket-sample' / 'sample_config_solver.json'
 RUNS = 7
 
 
@@ -35,7 +33,7 @@ def batch_wall(args):
     times = []
     for _ in range(RUNS):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, '-m', 'forrocket_ros.batch', *args, '--quiet'],
+        subprocess.run([sys.executable, '-m', 'forrocket_ros.cli.batch', *args, '--quiet'],
                        check=True, env=env, cwd=str(REPO))
         times.append(time.perf_counter() - t0)
     return times
@@ -43,7 +41,7 @@ def batch_wall(args):
 
 def stepping_rate(config, t_start, t_end, dt=0.001):
     """Return calls/s of advance_to(t + dt); truth() from t_start to t_end [s]."""
-    from forrocket_ros.flight import Flight
+    from forrocket_ros.core.flight import Flight
     flight = Flight(config, ignition_time=0.0)
     flight.advance_to(t_start)
     n = int(round((t_end - t_start) / dt))
@@ -78,7 +76,7 @@ def main():
         for label, args in cases:
             times = batch_wall(args)
             print(f'  {label:<37} min {min(times):.3f}  median {statistics.median(times):.3f}')
-    from forrocket_ros.config import load_config
+    from forrocket_ros.config.loader import load_config
     print('fixed 1 ms stepping, advance_to(t + 0.001) + truth() [calls/s]:')
     default = load_config(validate_sensors=False)
     sample = load_config(SAMPLE, validate_sensors=False)

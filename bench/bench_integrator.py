@@ -14,10 +14,10 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from forrocket_ros import frames as fr  # noqa: E402  (run from a source checkout)
-from forrocket_ros import integrator as it  # noqa: E402
-from forrocket_ros.atmosphere import us1976  # noqa: E402
 from forrocket_ros.constants import A, GM  # noqa: E402
+from forrocket_ros.core import frames as fr  # noqa: E402  (run from a source checkout)
+from forrocket_ros.core import integrator as it  # noqa: E402
+from forrocket_ros.core.atmosphere import us1976  # noqa: E402
 import numpy as np  # noqa: E402
 
 INERTIA = (0.05, 2.0, 2.0)

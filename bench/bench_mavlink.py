@@ -132,9 +132,9 @@ def free_port(kind):
 
 
 def bench_lockstep(steps):
-    from forrocket_ros.config import load_config
+    from forrocket_ros.config.loader import load_config
     from forrocket_ros.mavlink.bridge import BridgeParams, MavlinkBridge
-    from forrocket_ros.simulation import Simulation
+    from forrocket_ros.simulation.loop import Simulation
     config = load_config(None)
     # the simulation alone, same schedule
     sim = Simulation(config, seed=1, ignition_time=1.0, truth_rate=0.0, iip_rate=0.0)
@@ -173,9 +173,9 @@ def bench_lockstep(steps):
 
 
 def bench_udp_stream(seconds):
-    from forrocket_ros.config import load_config
+    from forrocket_ros.config.loader import load_config
     from forrocket_ros.mavlink.bridge import BridgeParams, MavlinkBridge
-    from forrocket_ros.simulation import Simulation
+    from forrocket_ros.simulation.loop import Simulation
     config = load_config(None)
     port = free_port(socket.SOCK_DGRAM)
     peer = subprocess.Popen([sys.executable, __file__, '--peer-udp', str(port), '--seconds',

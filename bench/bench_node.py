@@ -23,8 +23,8 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
-from forrocket_ros.node import SimNode  # noqa: E402
-from forrocket_ros.pacing import percentile  # noqa: E402
+from forrocket_ros.ros.node import SimNode  # noqa: E402
+from forrocket_ros.simulation.pacing import percentile  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402

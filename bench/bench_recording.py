@@ -17,9 +17,9 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from forrocket_ros.config import default_config_path, load_config  # noqa: E402
-from forrocket_ros.flight_bag import format_summary, write_flight_bag  # noqa: E402
-from forrocket_ros.recording import BagRecorder, SENSOR_DATA_QOS  # noqa: E402
+from forrocket_ros.config.loader import default_config_path, load_config  # noqa: E402
+from forrocket_ros.recording.bag_writer import BagRecorder, SENSOR_DATA_QOS  # noqa: E402
+from forrocket_ros.ros.flight_bag import format_summary, write_flight_bag  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 

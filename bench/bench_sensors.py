@@ -13,7 +13,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from forrocket_ros.frames import euler321_to_dcm  # noqa: E402  (run from a source checkout)
+from forrocket_ros.core.frames import euler321_to_dcm  # noqa: E402  (run from a source checkout)
 from forrocket_ros.sensors import SensorsConfig, SensorSuite  # noqa: E402
 from forrocket_ros.sensors.baro import Barometer  # noqa: E402
 from forrocket_ros.sensors.gnss import Gnss  # noqa: E402

@@ -23,9 +23,9 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
-from forrocket_ros.config import default_config_path, load_config  # noqa: E402
-from forrocket_ros.simulation import Simulation  # noqa: E402
-from forrocket_ros.state import Event  # noqa: E402
+from forrocket_ros.config.loader import default_config_path, load_config  # noqa: E402
+from forrocket_ros.core.state import Event  # noqa: E402
+from forrocket_ros.simulation.loop import Simulation  # noqa: E402
 
 
 def cpu_jiffies():

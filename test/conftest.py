@@ -16,10 +16,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 PACKAGE = 'forrocket_ros'
-# The ForRocket sample vehicle: in shared/ beside the repository (as CI lays it out).
-SAMPLE_DIR = REPO.parent / 'shared' / 'data' / 'forrocket-sample'
-if not SAMPLE_DIR.is_dir():
-    SAMPLE_DIR = Path('/work/shared/data/forrocket-sample')
+# The ForRocket sample vehicle (MIT, its notice beside it): test data inside the repository.
+SAMPLE_DIR = REPO / 'test' / 'data' / 'forrocket-sample'
 SAMPLE = SAMPLE_DIR / 'sample_config_solver.json'
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

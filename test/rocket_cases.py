@@ -2,7 +2,8 @@
 import copy
 from pathlib import Path
 
-from forrocket_ros.config import config_from_mapping, default_config_path
+from forrocket_ros.config.loader import default_config_path
+from forrocket_ros.config.yaml_reader import config_from_mapping
 import yaml
 
 BASE = yaml.safe_load(Path(default_config_path()).read_text())

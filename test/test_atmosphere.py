@@ -2,8 +2,8 @@
 import math
 
 from ambiance import Atmosphere as AmbianceAtmosphere
-from forrocket_ros.atmosphere import (geometric_height, geopotential_height, pressure_altitude,
-                                      PRESSURE_ALTITUDE_MAX, us1976)
+from forrocket_ros.core.atmosphere import (geometric_height, geopotential_height,
+                                           pressure_altitude, PRESSURE_ALTITUDE_MAX, us1976)
 import pytest
 
 # U.S. Standard Atmosphere 1976 (NOAA-S/T 76-1562), layer boundaries: geopotential height

@@ -15,8 +15,8 @@ about g, make up the rest); the main within 10 m below ``main_altitude`` (descen
 """
 import math
 
-from forrocket_ros.atmosphere import us1976
-from forrocket_ros.avionics import ApogeeDetector, AvionicsConfig
+from forrocket_ros.avionics.detector import ApogeeDetector, AvionicsConfig
+from forrocket_ros.core.atmosphere import us1976
 from forrocket_ros.sensors.baro import Barometer
 from forrocket_ros.sensors.config import BaroConfig, TransonicConfig
 from forrocket_ros.sensors.kinematics import kinematic_truth

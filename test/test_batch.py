@@ -1,7 +1,7 @@
 """
 The batch command ``flight``: summary, JSON/CSV/KML files (parsed back), exit codes.
 
-One test runs it as a real separate process (``python -m forrocket_ros.batch``) to check the
+One test runs it as a real separate process (``python -m forrocket_ros.cli.batch``) to check the
 exit status and that a bad config prints the ConfigError and no traceback.
 """
 import csv
@@ -13,7 +13,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 from conftest import SAMPLE
-from forrocket_ros import batch
+from forrocket_ros.cli import batch
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
@@ -94,7 +94,7 @@ def test_bad_config_exit_2_without_traceback(tmp_path):
     bad.write_text((REPO / 'config' / 'default_rocket.yaml').read_text().replace(
         'rail_length: 5.0', 'rail_length: 75.0'))
     env_path = str(REPO)
-    res = subprocess.run([sys.executable, '-m', 'forrocket_ros.batch', str(bad)],
+    res = subprocess.run([sys.executable, '-m', 'forrocket_ros.cli.batch', str(bad)],
                          capture_output=True, text=True, timeout=60, cwd=env_path,
                          env={'PYTHONPATH': env_path, 'PATH': '/usr/bin:/bin'})
     assert res.returncode == 2

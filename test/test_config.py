@@ -8,7 +8,8 @@ import copy
 import math
 from pathlib import Path
 
-from forrocket_ros.config import config_from_mapping, default_config_path, load_config
+from forrocket_ros.config.loader import default_config_path, load_config
+from forrocket_ros.config.yaml_reader import config_from_mapping
 from forrocket_ros.errors import ConfigError
 import pytest
 import yaml

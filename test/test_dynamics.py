@@ -8,10 +8,10 @@ tolerances, so the only error left is the model's. Tolerances are stated with th
 import math
 
 from forrocket_ros import constants
-from forrocket_ros.dynamics import Mode, VehicleModel
-from forrocket_ros.frames import (dcm_ned_ecef, dcm_to_quat, euler321_to_dcm, llh_to_ecef,
-                                  mat_mul, mat_t_vec, quat_to_dcm)
-from forrocket_ros.integrator import solve
+from forrocket_ros.core.dynamics import Mode, VehicleModel
+from forrocket_ros.core.frames import (dcm_ned_ecef, dcm_to_quat, euler321_to_dcm, llh_to_ecef,
+                                       mat_mul, mat_t_vec, quat_to_dcm)
+from forrocket_ros.core.integrator import solve
 import pytest
 from rocket_cases import make_config
 

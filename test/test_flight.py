@@ -13,9 +13,9 @@ import math
 import ambiance
 from conftest import SAMPLE
 from forrocket_ros import constants
-from forrocket_ros.config import load_config
+from forrocket_ros.config.loader import load_config
+from forrocket_ros.core.flight import Flight
 from forrocket_ros.errors import CommandError
-from forrocket_ros.flight import Flight
 import pytest
 from rocket_cases import BASE, make_config
 
@@ -362,8 +362,8 @@ def test_forrocket_sample_flies_and_is_explainable():
 
 def test_truth_frames_against_pymap3d():
     # Positions, velocities and attitude against pymap3d (independent geodesy): 1 mm / 1e-6.
+    from forrocket_ros.core.frames import dcm_to_euler321, enu_to_ned, mat_vec
     import pymap3d
-    from forrocket_ros.frames import dcm_to_euler321, enu_to_ned, mat_vec
     cfg = make_config()
     flight = Flight(cfg, ignition_time=2.0)
     flight.advance_to(1.0)

@@ -9,7 +9,7 @@ import json
 import math
 
 from conftest import copy_sample, SAMPLE_DIR
-from forrocket_ros.config import load_config
+from forrocket_ros.config.loader import load_config
 from forrocket_ros.errors import ConfigError
 import pytest
 

@@ -1,8 +1,8 @@
 """Frames: geodesy round trips, DCM conventions, quaternion consistency (eq. 40 / 42)."""
 import math
 
-from forrocket_ros import frames as fr
 from forrocket_ros.constants import A, B, OMEGA_E
+from forrocket_ros.core import frames as fr
 import pytest
 
 D = math.pi / 180.0

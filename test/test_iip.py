@@ -1,10 +1,10 @@
 """IIP (Ahn & Roh) against integrating the vacuum trajectory to the ellipsoid ground."""
 import math
 
-from forrocket_ros import frames as fr
-from forrocket_ros import iip
-from forrocket_ros import integrator as it
 from forrocket_ros.constants import GM
+from forrocket_ros.core import frames as fr
+from forrocket_ros.core import iip
+from forrocket_ros.core import integrator as it
 import pytest
 
 D = math.pi / 180.0

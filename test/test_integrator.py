@@ -1,7 +1,7 @@
 """Dormand-Prince 5(4): tableau, scipy oracle, analytic solutions, order, dense output, events."""
 import math
 
-from forrocket_ros import integrator as it
+from forrocket_ros.core import integrator as it
 import pytest
 from scipy.integrate import solve_ivp
 

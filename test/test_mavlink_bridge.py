@@ -29,12 +29,12 @@ import sys
 import time
 
 from ambiance import Atmosphere
-from forrocket_ros.config import config_from_mapping
+from forrocket_ros.config.yaml_reader import config_from_mapping
 from forrocket_ros.constants import G0
 from forrocket_ros.mavlink import encode
 from forrocket_ros.mavlink.bridge import BridgeParams, MavlinkBridge
 from forrocket_ros.mavlink.link import Link
-from forrocket_ros.simulation import Simulation
+from forrocket_ros.simulation.loop import Simulation
 from pymavlink.quaternion import QuaternionBase
 import pytest
 from test_mavlink_link import free_port
@@ -482,7 +482,7 @@ def test_cli_streams_without_ros(tmp_path):
                        '--seconds', '6', '--sensors', '400')
     peer.ready()
     run = subprocess.run(
-        [sys.executable, '-m', 'forrocket_ros.mavlink.cli', '--url',
+        [sys.executable, '-m', 'forrocket_ros.cli.mavlink_bridge', '--url',
          f'udpout:127.0.0.1:{port}', '--config', str(cfg), '--speed', '2', '--duration',
          '2.0', '--json', '--quiet', '--set', 'state_rate=10'],
         cwd=REPO, capture_output=True, text=True, timeout=60)
@@ -502,7 +502,7 @@ def test_cli_streams_without_ros(tmp_path):
     (['--ignition', 'soon'], '--ignition'),
 ])
 def test_cli_bad_arguments_exit_2_with_the_value(args, words):
-    run = subprocess.run([sys.executable, '-m', 'forrocket_ros.mavlink.cli', *args],
+    run = subprocess.run([sys.executable, '-m', 'forrocket_ros.cli.mavlink_bridge', *args],
                          cwd=REPO, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     assert words in run.stderr and 'Traceback' not in run.stderr

@@ -9,7 +9,7 @@ every message (the wire keeps float32: relative tolerance 1e-6).
 import math
 
 from forrocket_ros.constants import G0
-from forrocket_ros.frames import euler321_to_dcm
+from forrocket_ros.core.frames import euler321_to_dcm
 from forrocket_ros.mavlink import encode
 from forrocket_ros.sensors.kinematics import kinematic_truth
 from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample

@@ -1,5 +1,5 @@
 """
-The README's demo end to end: ``python -m forrocket_ros.demo`` without colcon.
+The README's demo end to end: ``python -m forrocket_ros.ros.demo`` without colcon.
 
 The demo starts the sim and the avionics as separate processes; the avionics recovers the
 rocket from the barometer alone. A short flight (the bundled rocket with thrust x 0.35 and
@@ -23,7 +23,7 @@ pytestmark = pytest.mark.e2e
 def test_demo_flies_and_the_avionics_recovers(tmp_path):
     rocket = small_rocket_yaml(tmp_path, thrust_scale=0.35)
     result = subprocess.run(
-        [sys.executable, '-m', 'forrocket_ros.demo', '--rtf', '8', '--launch-delay', '1',
+        [sys.executable, '-m', 'forrocket_ros.ros.demo', '--rtf', '8', '--launch-delay', '1',
          '--config', str(rocket), '--timeout', '120', '--status-period', '1'],
         cwd=REPO, capture_output=True, text=True, timeout=180)
     out = result.stdout

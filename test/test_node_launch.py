@@ -9,10 +9,9 @@ import dataclasses
 import importlib.util
 from pathlib import Path
 
-from forrocket_ros.avionics import AvionicsConfig
-from forrocket_ros.flight_bag import RECORD_PARAMETERS
+from forrocket_ros.avionics.detector import AvionicsConfig
 from forrocket_ros.mavlink.bridge import BridgeParams
-from forrocket_ros.node import PARAMETERS
+from forrocket_ros.ros.interface import PARAMETERS, RECORD_PARAMETERS
 import pytest
 from rcl_interfaces.msg import ParameterType
 import yaml

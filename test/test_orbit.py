@@ -1,9 +1,9 @@
 """Gravity-only orbits with the integrator (invariants) and frames against pymap3d."""
 import math
 
-from forrocket_ros import frames as fr
-from forrocket_ros import integrator as it
 from forrocket_ros.constants import A, GM
+from forrocket_ros.core import frames as fr
+from forrocket_ros.core import integrator as it
 import pymap3d
 import pytest
 

@@ -6,7 +6,7 @@ where a float-to-ns rounding of at most 1 ns is allowed.
 """
 import math
 
-from forrocket_ros.pacing import LatenessStats, NS_PER_S, Pacer, percentile, sleep_until
+from forrocket_ros.simulation.pacing import LatenessStats, NS_PER_S, Pacer, percentile, sleep_until
 import pytest
 
 

@@ -18,9 +18,10 @@ import time
 
 from builtin_interfaces.msg import Time
 from forrocket_ros.errors import ConfigError
-from forrocket_ros.recording import (
-    BagExistsError, BagRecorder, canonical_cdr, LATCHED_QOS, RecordingError, RELIABLE_QOS,
-    repair_mcap, ros_type_name, SENSOR_DATA_QOS, topic_qos, TopicQos)
+from forrocket_ros.recording.bag_writer import (BagExistsError, BagRecorder, canonical_cdr,
+                                                LATCHED_QOS, RecordingError, RELIABLE_QOS,
+                                                repair_mcap, ros_type_name, SENSOR_DATA_QOS,
+                                                topic_qos, TopicQos)
 import pytest
 import rclpy
 from rclpy.qos import (
@@ -207,7 +208,7 @@ def test_hash_and_qos_are_what_rclpy_discovery_reports():
             (info,) = node.get_publishers_info_by_topic(topic)
             assert str(info.topic_type_hash) == installed_hash(ros_type_name(cls))
             assert str(info.topic_type_hash) == \
-                __import__('forrocket_ros.recording', fromlist=['x']).type_hash(
+                __import__('forrocket_ros.recording.bag_writer', fromlist=['x']).type_hash(
                     ros_type_name(cls))
             discovered = topic_qos(info.qos_profile)
             assert discovered == ours.discovered(), topic
@@ -372,7 +373,7 @@ KILLED_WRITER = textwrap.dedent("""
     import os, signal, sys
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Imu
-    from forrocket_ros.recording import BagRecorder, SENSOR_DATA_QOS
+    from forrocket_ros.recording.bag_writer import BagRecorder, SENSOR_DATA_QOS
     rec = BagRecorder(sys.argv[1], sys.argv[2], flush_period=0.5)
     msg = Imu()
     for i in range(3200):          # 1 kHz for 3.2 s of bag time

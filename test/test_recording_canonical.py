@@ -7,7 +7,7 @@ bytes themselves. Exact equality (these are byte strings).
 import random
 
 from builtin_interfaces.msg import Time
-from forrocket_ros.recording import _verbatim_size, canonical_cdr, canonical_cdr_fast
+from forrocket_ros.recording.bag_writer import _verbatim_size, canonical_cdr, canonical_cdr_fast
 import pytest
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock

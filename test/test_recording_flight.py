@@ -10,10 +10,10 @@ import json
 from pathlib import Path
 
 from conftest import SAMPLE
-from forrocket_ros.config import load_config
+from forrocket_ros.config.loader import load_config
 from forrocket_ros.errors import ConfigError
-from forrocket_ros.flight_bag import main, stamp_ns, write_flight_bag
-from forrocket_ros.recording import BagExistsError
+from forrocket_ros.recording.bag_writer import BagExistsError
+from forrocket_ros.ros.flight_bag import main, stamp_ns, write_flight_bag
 import pytest
 from test_recording import read_bag as read_typed_bag
 

@@ -7,7 +7,7 @@ must hold exactly the CDR bytes the subscriber received, stamped with the inject
 import time
 
 from forrocket_ros.errors import ConfigError
-from forrocket_ros.flight_bag import record_publishers, RecordingPublisher, stamp_ns
+from forrocket_ros.ros.flight_bag import record_publishers, RecordingPublisher, stamp_ns
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor

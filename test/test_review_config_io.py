@@ -13,9 +13,11 @@ import json
 from pathlib import Path
 
 from conftest import copy_sample
-from forrocket_ros.config import config_from_mapping, load_config, read_csv
+from forrocket_ros.config.loader import load_config
+from forrocket_ros.config.reading import read_csv
+from forrocket_ros.config.yaml_reader import config_from_mapping
+from forrocket_ros.core.tables import Table1D
 from forrocket_ros.errors import ConfigError
-from forrocket_ros.tables import Table1D
 import pytest
 import yaml
 

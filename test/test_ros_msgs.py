@@ -8,11 +8,11 @@ computed here from azimuth/elevation/roll by hand. Tolerance 1e-12 (double round
 import json
 import math
 
-from forrocket_ros import ros_msgs
 from forrocket_ros.constants import OMEGA_E
-from forrocket_ros.frames import enu_to_ned, euler321_to_dcm, mat_mul, mat_vec
+from forrocket_ros.core.frames import enu_to_ned, euler321_to_dcm, mat_mul, mat_vec
+from forrocket_ros.core.state import Event, Truth
+from forrocket_ros.ros import ros_msgs
 from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
-from forrocket_ros.state import Event, Truth
 import pytest
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import NavSatFix, NavSatStatus
@@ -228,8 +228,8 @@ def translator(**kw):
 
 def outputs_table():
     """(item, the topics it gives, in order): one row per output type of the Simulation."""
-    from forrocket_ros.iip import ImpactPoint
-    from forrocket_ros.simulation import ImpactSample
+    from forrocket_ros.core.iip import ImpactPoint
+    from forrocket_ros.simulation.loop import ImpactSample
     imu = ImuSample(1.0, (9.8, 0.1, -0.2), (0.01, 0.02, 0.03), False, False, 25.0)
     return [
         (imu, ['imu/data_raw']),
@@ -264,8 +264,8 @@ def test_translator_maps_every_output_type_with_the_builders():
 
 
 def test_translator_drops_and_counts_non_finite_and_keeps_the_last_impact_point():
-    from forrocket_ros.iip import ImpactPoint
-    from forrocket_ros.simulation import ImpactSample
+    from forrocket_ros.core.iip import ImpactPoint
+    from forrocket_ros.simulation.loop import ImpactSample
     tr = translator()
     assert tr.translate(0.0, ImuSample(0.0, (math.nan, 0, 0), (0, 0, 0), False, False, 25)) == []
     got = tr.translate(0.0, make_truth(vel_enu=(0.0, math.inf, 0.0)))
@@ -291,7 +291,7 @@ def test_translator_reuse_gives_the_same_bytes():
 
 
 def test_node_and_bag_declare_the_translator_topics():
-    from forrocket_ros import flight_bag, node
-    assert [(n, t) for n, t, _ in node.TOPICS] == list(ros_msgs.TOPIC_TYPES)
+    from forrocket_ros.ros import flight_bag, interface
+    assert [(n, t) for n, t, _ in interface.TOPICS] == list(ros_msgs.TOPIC_TYPES)
     assert [t.name for t in flight_bag.node_topics()] == [n for n, _ in ros_msgs.TOPIC_TYPES]
-    assert set(ros_msgs.TRANSLATOR_PARAMETERS) <= set(node.PARAMETERS)
+    assert set(ros_msgs.TRANSLATOR_PARAMETERS) <= set(interface.PARAMETERS)

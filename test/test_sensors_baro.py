@@ -8,8 +8,8 @@ import dataclasses
 import math
 
 import ambiance
-from forrocket_ros.atmosphere import pressure_altitude, us1976
-from forrocket_ros.frames import euler321_to_dcm
+from forrocket_ros.core.atmosphere import pressure_altitude, us1976
+from forrocket_ros.core.frames import euler321_to_dcm
 from forrocket_ros.sensors.baro import Barometer, transonic_window
 from forrocket_ros.sensors.config import BaroConfig, TransonicConfig
 from forrocket_ros.sensors.kinematics import kinematic_truth

@@ -8,11 +8,11 @@ import dataclasses
 import math
 
 import ambiance
-from forrocket_ros.config import default_config_path, load_config
-from forrocket_ros.flight import Flight
-from forrocket_ros.frames import mat_t_vec
-from forrocket_ros.sensors import (BaroSample, GnssSample, ImuSample, MagSample,
-                                   SensorsConfig, SensorSuite)
+from forrocket_ros.config.loader import default_config_path, load_config
+from forrocket_ros.core.flight import Flight
+from forrocket_ros.core.frames import mat_t_vec
+from forrocket_ros.sensors import (BaroSample, GnssSample, ImuSample, MagSample, SensorsConfig,
+                                   SensorSuite)
 import numpy as np
 import pymap3d
 import pytest

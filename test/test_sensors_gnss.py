@@ -7,7 +7,7 @@ independent WGS84 implementation). Statistical tolerances are stated per check.
 import dataclasses
 import math
 
-from forrocket_ros.frames import euler321_to_dcm
+from forrocket_ros.core.frames import euler321_to_dcm
 from forrocket_ros.sensors.config import GnssConfig
 from forrocket_ros.sensors.gnss import Gnss
 from forrocket_ros.sensors.kinematics import kinematic_truth

@@ -9,7 +9,7 @@ import dataclasses
 import math
 
 from forrocket_ros.constants import G0
-from forrocket_ros.frames import euler321_to_dcm, mat_t_vec
+from forrocket_ros.core.frames import euler321_to_dcm, mat_t_vec
 from forrocket_ros.sensors.config import ImuConfig, TriadConfig
 from forrocket_ros.sensors.imu import Imu
 from forrocket_ros.sensors.kinematics import kinematic_truth

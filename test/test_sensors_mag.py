@@ -2,7 +2,7 @@
 import dataclasses
 import math
 
-from forrocket_ros.frames import euler321_to_dcm
+from forrocket_ros.core.frames import euler321_to_dcm
 from forrocket_ros.sensors.config import MagConfig
 from forrocket_ros.sensors.kinematics import kinematic_truth
 from forrocket_ros.sensors.mag import Magnetometer

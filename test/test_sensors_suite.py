@@ -2,9 +2,9 @@
 import dataclasses
 import math
 
-from forrocket_ros.frames import euler321_to_dcm
-from forrocket_ros.sensors import (BaroSample, GnssSample, ImuSample, MagSample,
-                                   SensorsConfig, SensorSuite)
+from forrocket_ros.core.frames import euler321_to_dcm
+from forrocket_ros.sensors import (BaroSample, GnssSample, ImuSample, MagSample, SensorsConfig,
+                                   SensorSuite)
 from forrocket_ros.sensors.kinematics import kinematic_truth
 import numpy as np
 import pytest

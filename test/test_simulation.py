@@ -7,12 +7,12 @@ sensor suite and the truth schedule use integer counters), so they are compared 
 """
 from collections import Counter
 
-from forrocket_ros.config import load_config
+from forrocket_ros.config.loader import load_config
+from forrocket_ros.core.flight import Flight
+from forrocket_ros.core.state import Event, Truth
 from forrocket_ros.errors import CommandError
-from forrocket_ros.flight import Flight
 from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
-from forrocket_ros.simulation import ImpactSample, Simulation
-from forrocket_ros.state import Event, Truth
+from forrocket_ros.simulation.loop import ImpactSample, Simulation
 import pytest
 
 CONFIG = load_config(None)

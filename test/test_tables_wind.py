@@ -1,9 +1,9 @@
 """Tables (interpolation, outside rules, validation errors) and wind models."""
 import math
 
+from forrocket_ros.core.tables import Table1D
+from forrocket_ros.core.wind import NoWind, PowerLawWind, WindTable
 from forrocket_ros.errors import ConfigError
-from forrocket_ros.tables import Table1D
-from forrocket_ros.wind import NoWind, PowerLawWind, WindTable
 import numpy as np
 import pytest
 

@@ -35,13 +35,12 @@ import logging
 import math
 import time
 
+from forrocket_ros.core.state import Event, Truth
+from forrocket_ros.errors import CommandError, ConfigError
+from forrocket_ros.mavlink import encode
+from forrocket_ros.mavlink.link import Link
+from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
 from pymavlink.dialects.v20 import common as mavlink
-
-from . import encode
-from .link import Link
-from ..errors import CommandError, ConfigError
-from ..sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
-from ..state import Event, Truth
 
 HEARTBEAT_PERIOD = 1.0       # [s of wall time]
 SYSTEM_TIME_PERIOD = 1.0     # [s of simulation time]
@@ -534,7 +533,7 @@ class MavlinkBridge:
         clock time] after landing; ``stop()``: polled, True stops. Returns 'landed',
         'duration', 'aborted' or 'stopped'.
         """
-        from ..pacing import Pacer, sleep_until
+        from forrocket_ros.simulation.pacing import Pacer, sleep_until
         sim = self.sim
         t_end = math.inf if duration is None else sim.t + duration
         t_landed = None

@@ -18,12 +18,11 @@ from dataclasses import dataclass
 import math
 from typing import Optional, Tuple
 
+from forrocket_ros.constants import G0
+from forrocket_ros.core.frames import dcm_to_quat
+from forrocket_ros.core.state import Truth
+from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
 from pymavlink.dialects.v20 import common as mavlink
-
-from ..constants import G0
-from ..frames import dcm_to_quat
-from ..sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
-from ..state import Truth
 
 # HIL_SENSOR fields_updated bits (HIL_SENSOR_UPDATED_FLAGS).
 ACCEL_BITS = (mavlink.HIL_SENSOR_UPDATED_XACC | mavlink.HIL_SENSOR_UPDATED_YACC

@@ -23,9 +23,8 @@ import select
 import socket
 import time
 
+from forrocket_ros.errors import ConfigError
 from pymavlink.dialects.v20 import common as mavlink
-
-from ..errors import ConfigError
 
 MARKER_V2 = 0xFD
 MARKER_V1 = 0xFE

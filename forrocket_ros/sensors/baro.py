@@ -14,9 +14,9 @@ reported pressure; ``pressure_variance`` is the noise variance including the qua
 """
 import math
 
-from .noise import noise_variance, NormalBlocks, quantise, Schedule
-from .samples import BaroSample
-from ..atmosphere import pressure_altitude, us1976
+from forrocket_ros.core.atmosphere import pressure_altitude, us1976
+from forrocket_ros.sensors.noise import noise_variance, NormalBlocks, quantise, Schedule
+from forrocket_ros.sensors.samples import BaroSample
 
 _KELVIN = 273.15   # 0 degC [K]
 

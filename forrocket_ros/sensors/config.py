@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 import math
 import numbers
 
-from .noise import noise_variance
-from ..constants import DEG, G0
-from ..errors import ConfigError
-from ..state import Vec3
+from forrocket_ros.constants import DEG, G0
+from forrocket_ros.core.state import Vec3
+from forrocket_ros.errors import ConfigError
+from forrocket_ros.sensors.noise import noise_variance
 
 _ZERO3 = (0.0, 0.0, 0.0)
 

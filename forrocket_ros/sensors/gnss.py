@@ -19,9 +19,9 @@ and ``satellites`` 0. With a fix the covariance is diagonal in ENU [m^2]
 from collections import deque
 import math
 
-from .noise import gauss_markov_step, NormalBlocks, Schedule, TIME_EPS
-from .samples import GnssSample
-from ..frames import cross, dcm_ned_ecef, ecef_to_llh, mat_t_vec
+from forrocket_ros.core.frames import cross, dcm_ned_ecef, ecef_to_llh, mat_t_vec
+from forrocket_ros.sensors.noise import gauss_markov_step, NormalBlocks, Schedule, TIME_EPS
+from forrocket_ros.sensors.samples import GnssSample
 
 _NAN = float('nan')
 _NAN3 = (_NAN, _NAN, _NAN)

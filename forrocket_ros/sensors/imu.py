@@ -13,8 +13,8 @@ white noise, is quantised to the LSB and clipped at the full scale (see ``TriadC
 """
 import math
 
-from .noise import gauss_markov_step, NormalBlocks, Schedule
-from .samples import ImuSample
+from forrocket_ros.sensors.noise import gauss_markov_step, NormalBlocks, Schedule
+from forrocket_ros.sensors.samples import ImuSample
 
 # Deviates per IMU sample: accelerometer then gyro, each (white x3, Gauss-Markov x3,
 # random walk x3); once per run: per triad (turn-on bias x3, scale factor x3, initial

@@ -12,11 +12,11 @@ effective gravity (the pad reading). The Coriolis term ``2 w_E x v`` (< 1.5e-4 v
 """
 import math
 
-from ..atmosphere import us1976
-from ..constants import GM, OMEGA_E
-from ..frames import (cross, dcm_ned_ecef, ecef_to_enu, ecef_vector_to_enu, llh_to_ecef,
-                      mat_mul, mat_t_vec, mat_vec, transpose)
-from ..state import Truth
+from forrocket_ros.constants import GM, OMEGA_E
+from forrocket_ros.core.atmosphere import us1976
+from forrocket_ros.core.frames import (cross, dcm_ned_ecef, ecef_to_enu, ecef_vector_to_enu,
+                                       llh_to_ecef, mat_mul, mat_t_vec, mat_vec, transpose)
+from forrocket_ros.core.state import Truth
 
 IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 _ZERO3 = (0.0, 0.0, 0.0)

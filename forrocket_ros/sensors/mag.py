@@ -5,8 +5,8 @@ Magnetometer model: the local Earth field rotated into the sensor frame, bias an
 [T] (north, east, down), ``C^BN = Truth.dcm_bn``, ``b_hard`` the hard-iron bias (fixed part
 plus a part drawn once per run) [T], w white noise [T], Q the output step.
 """
-from .noise import clip, NormalBlocks, quantise, Schedule
-from .samples import MagSample
+from forrocket_ros.sensors.noise import clip, NormalBlocks, quantise, Schedule
+from forrocket_ros.sensors.samples import MagSample
 
 
 class Magnetometer:

@@ -8,7 +8,7 @@ and the MAVLink encoder keeps FRD/NED.
 """
 from dataclasses import dataclass
 
-from ..state import Vec3
+from forrocket_ros.core.state import Vec3
 
 
 @dataclass(frozen=True, slots=True)

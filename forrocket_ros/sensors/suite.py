@@ -17,14 +17,13 @@ instants, so drive the suite by ``next_time()``.
 """
 import math
 
+from forrocket_ros.sensors.baro import Barometer
+from forrocket_ros.sensors.config import noise_variances
+from forrocket_ros.sensors.gnss import Gnss
+from forrocket_ros.sensors.imu import Imu
+from forrocket_ros.sensors.mag import Magnetometer
+from forrocket_ros.sensors.noise import TIME_EPS
 import numpy
-
-from .baro import Barometer
-from .config import noise_variances
-from .gnss import Gnss
-from .imu import Imu
-from .mag import Magnetometer
-from .noise import TIME_EPS
 
 
 class SensorSuite:

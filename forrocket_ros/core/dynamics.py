@@ -42,12 +42,12 @@ statically stable vehicle, CP aft of CG, gets a moment that reduces alpha and be
 from bisect import bisect_left, bisect_right
 import math
 
-from forrocket_ros.atmosphere import us1976
 from forrocket_ros.constants import A as WGS84_A, GM, J2, OMEGA_E
-from forrocket_ros.frames import (dcm_ecef_eci, dcm_ned_ecef, dcm_to_quat, ecef_to_llh,
-                                  euler321_to_dcm, llh_to_ecef, mat_mul, mat_vec,
-                                  quat_to_dcm, transpose)
-from forrocket_ros.wind import NoWind
+from forrocket_ros.core.atmosphere import us1976
+from forrocket_ros.core.frames import (dcm_ecef_eci, dcm_ned_ecef, dcm_to_quat, ecef_to_llh,
+                                       euler321_to_dcm, llh_to_ecef, mat_mul, mat_vec, quat_to_dcm,
+                                       transpose)
+from forrocket_ros.core.wind import NoWind
 
 V_MIN = 1e-6                 # airspeed below which alpha = beta = 0 [m/s]
 NO_RAIL_TRAVEL = 1e-3        # hold-down travel used when the rail length is 0 [m]

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import math
 
 from forrocket_ros.constants import GM
-from forrocket_ros.frames import (cross, dcm_ecef_eci, dot, ecef_to_llh, geocentric_radius,
-                                  mat_vec, norm)
+from forrocket_ros.core.frames import (cross, dcm_ecef_eci, dot, ecef_to_llh, geocentric_radius,
+                                       mat_vec, norm)
 
 _TWO_PI = 2.0 * math.pi
 

@@ -39,6 +39,7 @@ import shutil
 import sqlite3
 import threading
 
+from forrocket_ros.errors import ConfigError, ForRocketError
 from rosbags.interfaces import (
     ConnectionExtRosbag2, Nodetype, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
     QosTime)
@@ -48,8 +49,6 @@ from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, wri
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores
 import yaml
-
-from .errors import ConfigError, ForRocketError
 
 STORAGES = ('mcap', 'sqlite3')
 METADATA_VERSION = 9

@@ -1,12 +1,12 @@
 """
 The demo (``make demo``): a real-time flight of the bundled rocket, recovered by the avionics.
 
-    .venv/bin/python -m forrocket_ros.demo [--rtf 1.0] [--launch-delay 3] [--config FILE]
+    .venv/bin/python -m forrocket_ros.ros.demo [--rtf 1.0] [--launch-delay 3] [--config FILE]
 
 Starts two separate processes, exactly as a user would (no colcon needed: ``python -m``):
 
-* ``forrocket_ros.node`` (the ``sim`` node) in real time, launching after ``--launch-delay``;
-* ``forrocket_ros.avionics``, which listens only to ``baro/pressure`` and commands the drogue
+* ``forrocket_ros.ros.node`` (the ``sim`` node) in real time, launching after ``--launch-delay``;
+* ``forrocket_ros.ros.avionics``, which listens only to ``baro/pressure`` and commands the drogue
   at apogee and the main 300 m above the pad on ``cmd/deploy``.
 
 For the bundled rocket the demo hands the sim a copy whose parachutes are on command only,
@@ -31,8 +31,8 @@ STATUS = 'sim: flight'
 
 def _bundled_command_only(directory):
     """Write the bundled rocket with command-only parachutes into ``directory``; return it."""
+    from forrocket_ros.config.loader import default_config_path
     import yaml
-    from .config import default_config_path
     source = default_config_path()
     data = yaml.safe_load(Path(source).read_text(encoding='utf-8'))
     for canopy in data.get('recovery', {}).get('canopies', []):
@@ -127,11 +127,11 @@ def run(args):
     tmp = tempfile.TemporaryDirectory(prefix='forrocket_demo_')
     rocket = Path(args.config) if args.config else _bundled_command_only(tmp.name)
 
-    sim_cmd = [sys.executable, '-m', 'forrocket_ros.node', '--ros-args',
+    sim_cmd = [sys.executable, '-m', 'forrocket_ros.ros.node', '--ros-args',
                '-p', f'config:={rocket}', '-p', 'mode:=realtime',
                '-p', f'real_time_factor:={args.rtf}', '-p', f'launch_delay:={args.launch_delay}',
                '-p', f'seed:={args.seed}', '-p', 'diagnostics_rate:=2.0']
-    avionics_cmd = [sys.executable, '-m', 'forrocket_ros.avionics', '--ros-args']
+    avionics_cmd = [sys.executable, '-m', 'forrocket_ros.ros.avionics', '--ros-args']
     params = _avionics_params()
     if params is not None:
         avionics_cmd += ['--params-file', str(params)]
@@ -243,7 +243,7 @@ def _summary(seen):
 
 def main(argv=None):
     """Parse the command line and run the demo; return the exit code."""
-    parser = argparse.ArgumentParser(prog='python -m forrocket_ros.demo', description=__doc__,
+    parser = argparse.ArgumentParser(prog='python -m forrocket_ros.ros.demo', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--rtf', type=float, default=1.0,
                         help='real-time factor (simulation s per wall s), default 1')

@@ -4,11 +4,11 @@ The ``sim`` node: the ForRocket flight and its sensors, live on ROS 2 (see docs/
 ``ros2 run forrocket_ros sim --ros-args -p config:=my_rocket.yaml`` (bundled rocket when
 ``config`` is empty). Threads:
 
-* the stepping thread runs :class:`forrocket_ros.simulation.Simulation` and publishes. In
-  ``realtime`` mode it paces against ``time.monotonic_ns`` with absolute deadlines
-  (:mod:`forrocket_ros.pacing`: sleep, then spin the last ``spin_us``); in ``fast`` mode it
-  runs as fast as the machine allows. rclpy timers are not used for pacing (too coarse:
-  a 1 kHz rclpy timer misses ticks). Every message is stamped with simulation time and
+* the stepping thread runs :class:`forrocket_ros.simulation.loop.Simulation` and publishes.
+  In ``realtime`` mode it paces against ``time.monotonic_ns`` with absolute deadlines
+  (:mod:`forrocket_ros.simulation.pacing`: sleep, then spin the last ``spin_us``); in
+  ``fast`` mode it runs as fast as the machine allows. rclpy timers are not used for pacing
+  (too coarse: a 1 kHz rclpy timer misses ticks). Every message is stamped with simulation time and
   ``/clock`` is published at every step (so at least at the IMU rate);
 * the main thread spins an rclpy executor for the services, command subscriptions and
   parameter changes. One lock guards the Simulation.
@@ -21,131 +21,28 @@ import sys
 import threading
 import time
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rcl_interfaces.msg import ParameterType, SetParametersResult
+from forrocket_ros.config.loader import load_config
+from forrocket_ros.core.state import Event
+from forrocket_ros.errors import CommandError, ConfigError
+from forrocket_ros.ros import flight_bag, ros_msgs
+from forrocket_ros.ros.interface import KIND_TEXT, MODES, PARAMETERS, RELIABLE_QOS, TOPICS
+from forrocket_ros.ros.main import run_node
+from forrocket_ros.sensors.config import noise_variances
+from forrocket_ros.simulation.loop import Simulation
+from forrocket_ros.simulation.pacing import (LatenessStats, NS_PER_S, Pacer, set_timer_slack,
+                                             sleep_until)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
-from . import flight_bag, ros_msgs
-from .config import load_config
-from .errors import CommandError, ConfigError
-from .mavlink.bridge import ros_parameters as mavlink_parameters
-from .pacing import LatenessStats, NS_PER_S, Pacer, set_timer_slack, sleep_until
-from .ros_main import run_node
-from .sensors.config import noise_variances
-from .simulation import Simulation
-from .state import Event
-
-MODES = ('realtime', 'fast')
-CLOCK_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                       reliability=ReliabilityPolicy.BEST_EFFORT,
-                       durability=DurabilityPolicy.VOLATILE)
-EVENTS_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RELIABLE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-SENSOR_QOS = qos_profile_sensor_data
-# every topic (ros_msgs.TOPIC_TYPES, in that order) with its QoS; flight_bag declares the same
-_QOS = {'truth/pose': RELIABLE_QOS, 'truth/odom': RELIABLE_QOS, 'truth/iip': RELIABLE_QOS,
-        'events': EVENTS_QOS, 'diagnostics': RELIABLE_QOS, '/clock': CLOCK_QOS}
-TOPICS = tuple((name, msg_type, _QOS.get(name, SENSOR_QOS))
-               for name, msg_type in ros_msgs.TOPIC_TYPES)
 MAX_CHUNK_SLEEP = 0.05     # [s] longest single sleep, so stop/parameter changes are prompt
 LATENESS_WARN = 1.0e-3     # [s] diagnostics WARN when p99 lateness exceeds this
-
-
-def _descriptor(description, kind, read_only=False, float_range=None, int_range=None):
-    d = ParameterDescriptor(description=description, type=kind, read_only=read_only)
-    if float_range is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
-                                                     to_value=float(float_range[1]), step=0.0)]
-    if int_range is not None:
-        d.integer_range = [IntegerRange(from_value=int(int_range[0]), to_value=int(int_range[1]),
-                                        step=1)]
-    return d
-
-
-_D = ParameterType.PARAMETER_DOUBLE
-_I = ParameterType.PARAMETER_INTEGER
-_S = ParameterType.PARAMETER_STRING
-
-# name: (default, descriptor). Sensor rates and noise are part of the rocket file
-# (``sensors:``), not parameters. Changing a read-only one needs a restart.
-PARAMETERS = {
-    'config': ('', _descriptor(
-        "rocket file: the project's YAML or a ForRocket *_config_solver.json; '' = the "
-        'bundled config/default_rocket.yaml', _S, read_only=True)),
-    'mode': ('realtime', _descriptor(
-        "'realtime': paced by the wall clock at real_time_factor; 'fast': as fast as the "
-        'machine allows (the stamps and /clock still carry simulation time)', _S)),
-    'real_time_factor': (1.0, _descriptor(
-        'simulation seconds per wall second in realtime mode [-]', _D,
-        float_range=(0.01, 100.0))),
-    'seed': (0, _descriptor('seed of the sensor noise generator (numpy default_rng)', _I,
-                            read_only=True, int_range=(0, 2**31 - 1))),
-    'launch_delay': (-1.0, _descriptor(
-        'ignition this long after the start or a reset [s]; negative = wait on the pad for '
-        'the ~/launch service', _D, read_only=True, float_range=(-1.0, 86400.0))),
-    'truth_rate': (50.0, _descriptor('truth/pose and truth/odom rate [Hz] (0 = off)', _D,
-                                     read_only=True, float_range=(0.0, 1000.0))),
-    'iip_rate': (2.0, _descriptor('truth/iip (instantaneous impact point) rate [Hz] (0 = off)',
-                                  _D, read_only=True, float_range=(0.0, 100.0))),
-    'diagnostics_rate': (1.0, _descriptor('diagnostics rate [Hz of wall time]', _D,
-                                          read_only=True, float_range=(0.1, 10.0))),
-    'spin_us': (120, _descriptor(
-        'realtime mode: busy-wait this long before each deadline instead of sleeping [us] '
-        '(absorbs the kernel wake-up latency at about spin_us/period of one core)', _I,
-        int_range=(0, 1000))),
-    'realtime_priority': (0, _descriptor(
-        'SCHED_FIFO priority of the stepping thread (1..98; needs CAP_SYS_NICE, else a '
-        'warning); 0 = normal scheduling', _I, read_only=True, int_range=(0, 98))),
-    'max_lag': (0.25, _descriptor(
-        'realtime mode: when a step is later than this [s], re-anchor the clock instead of '
-        'catching up in a burst (counted as resyncs)', _D, read_only=True,
-        float_range=(0.001, 10.0))),
-    'world_frame': ('map', _descriptor('pad-centred ENU frame of truth/pose, truth/odom and '
-                                       'gnss/vel', _S, read_only=True)),
-    'body_frame': ('base_link', _descriptor('body FLU frame at the CG (truth/odom child)', _S,
-                                            read_only=True)),
-    'imu_frame': ('imu_link', _descriptor('frame_id of imu/data_raw and imu/mag', _S,
-                                          read_only=True)),
-    'baro_frame': ('baro_link', _descriptor('frame_id of baro/pressure, baro/temperature', _S,
-                                            read_only=True)),
-    'gnss_frame': ('gnss_link', _descriptor('frame_id of gnss/fix (the antenna)', _S,
-                                            read_only=True)),
-    'earth_frame': ('earth', _descriptor('frame_id of truth/iip (geodetic, REP 105 earth)',
-                                         _S, read_only=True)),
-    'gnss_service': (1, _descriptor('NavSatStatus.service bitfield of gnss/fix (GPS=1, '
-                                    'GLONASS=2, COMPASS=4, GALILEO=8)', _I, read_only=True,
-                                    int_range=(0, 15))),
-}
-# Recording to a rosbag2 bag (docs/RECORDING.md): record_path, record_storage, record_overwrite.
-for _name, (_default, _text) in flight_bag.RECORD_PARAMETERS.items():
-    PARAMETERS[_name] = (_default, _descriptor(
-        _text, ParameterType.PARAMETER_BOOL if isinstance(_default, bool) else _S,
-        read_only=True))
-# MAVLink HIL bridge (docs/MAVLINK.md): mavlink_url, and the bridge settings as mavlink_<name>.
-PARAMETERS['mavlink_url'] = ('', _descriptor(
-    'MAVLink 2 HIL link, a pymavlink URL: tcpin:127.0.0.1:4560 (PX4 connects here), '
-    "udpout:127.0.0.1:14560, udpin:HOST:PORT, tcp:HOST:PORT, /dev/ttyUSB0,921600; '' = off "
-    '(docs/MAVLINK.md)', _S, read_only=True))
-_KINDS = {str: _S, float: _D, int: _I, bool: ParameterType.PARAMETER_BOOL}
-for _name, _default, _text in mavlink_parameters():
-    PARAMETERS[_name] = (_default, _descriptor(_text, _KINDS[type(_default)], read_only=True))
 MAVLINK_WALL_BUDGET = 0.05   # [s] longest lockstep wait per step (then the lock is released)
-
-
-_KIND_TEXT = {_D: 'a floating-point number', _I: 'an integer', _S: 'a string',
-              ParameterType.PARAMETER_BOOL: 'true or false'}
 
 
 def _parameter_reason(exc, default, descriptor):
@@ -153,7 +50,7 @@ def _parameter_reason(exc, default, descriptor):
     from rclpy.exceptions import InvalidParameterTypeException
     if isinstance(exc, InvalidParameterTypeException):
         example = '' if isinstance(default, bool) else f' (e.g. {default!r})'
-        return f'expected {_KIND_TEXT.get(descriptor.type, "another type")}{example}'
+        return f'expected {KIND_TEXT.get(descriptor.type, "another type")}{example}'
     for r in list(descriptor.floating_point_range) + list(descriptor.integer_range):
         return f'outside {r.from_value:g}..{r.to_value:g}'
     return str(exc)
@@ -173,7 +70,7 @@ class SimNode(Node):
         self.p = p
         mavlink_params = None
         if p['mavlink_url']:      # checked before anything is opened (ConfigError naming it)
-            from .mavlink.bridge import BridgeParams
+            from forrocket_ros.mavlink.bridge import BridgeParams
             mavlink_params = BridgeParams.from_mapping(
                 {k: v for k, v in p.items() if k.startswith('mavlink_') and k != 'mavlink_url'},
                 '<ros parameter>', prefix='mavlink_')
@@ -185,7 +82,7 @@ class SimNode(Node):
         # so everything is published as before; its commands' events come out of it too)
         self._mavlink = None
         if mavlink_params is not None:
-            from .mavlink.bridge import MavlinkBridge
+            from forrocket_ros.mavlink.bridge import MavlinkBridge
             self._mavlink = MavlinkBridge(p['mavlink_url'], self._sim, mavlink_params,
                                           self.get_logger())
         self._lock = threading.Lock()

@@ -8,7 +8,7 @@ flight (DP45 on the 14-element ECI state, ``dynamics.py``), parachutes, the land
 height <= ground height), after which the vehicle rests at the landing point.
 
 How time advances: the integrator takes adaptive Dormand-Prince 5(4) steps
-(``forrocket_ros.integrator``) ahead of the requested time and keeps each step's interpolant;
+(``forrocket_ros.core.integrator``) ahead of the requested time and keeps each step's interpolant;
 ``advance_to(t)`` inside an accepted step only evaluates the interpolant, so fixed 1 ms calls
 cost little. Known discontinuities (thrust table end, engine cutoff, canopy timers and
 inflation start/end, the end-time cap) bound the steps (``t_bound``) so that no step crosses
@@ -43,13 +43,13 @@ Phases: 'pad' (before ignition), 'rail', 'powered' (burning, off the rail), 'coa
 """
 import math
 
-from forrocket_ros import iip
 from forrocket_ros.constants import OMEGA_E
-from forrocket_ros.dynamics import Mode, VehicleModel
+from forrocket_ros.core import iip
+from forrocket_ros.core.dynamics import Mode, VehicleModel
+from forrocket_ros.core.frames import dcm_ecef_eci, ecef_to_llh, mat_mul, transpose
+from forrocket_ros.core.integrator import DormandPrince45, find_events
+from forrocket_ros.core.state import Event, Truth
 from forrocket_ros.errors import CommandError, ForRocketError
-from forrocket_ros.frames import dcm_ecef_eci, ecef_to_llh, mat_mul, transpose
-from forrocket_ros.integrator import DormandPrince45, find_events
-from forrocket_ros.state import Event, Truth
 
 _FROM_CONFIG = object()
 TIME_EPS = 1e-9              # two times closer than this are the same instant [s]

@@ -10,8 +10,8 @@ moves the air toward the south: ned = (-V, 0, 0)).
 from dataclasses import dataclass, field
 import math
 
+from forrocket_ros.core.tables import Table1D
 from forrocket_ros.errors import ConfigError
-from forrocket_ros.tables import Table1D
 
 
 @dataclass(frozen=True)

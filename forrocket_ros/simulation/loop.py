@@ -38,11 +38,10 @@ from dataclasses import dataclass
 import functools
 from typing import Any, NamedTuple, Optional
 
+from forrocket_ros.core.flight import Flight
+from forrocket_ros.core.state import Event
+from forrocket_ros.sensors import SensorSuite
 import numpy
-
-from .flight import Flight
-from .sensors import SensorSuite
-from .state import Event
 
 TIME_EPS = 1e-9   # [s] tolerance when comparing a schedule time with the requested end time
 _DEFAULT = object()

@@ -17,10 +17,9 @@ import logging
 import signal
 import sys
 
+from forrocket_ros.errors import ConfigError, ForRocketError
+from forrocket_ros.mavlink.bridge import BridgeParams, MavlinkBridge
 import yaml
-
-from .bridge import BridgeParams, MavlinkBridge
-from ..errors import ConfigError, ForRocketError
 
 DEFAULT_URL = 'tcpin:127.0.0.1:4560'
 
@@ -105,8 +104,8 @@ def main(argv=None):
             raise ConfigError('<command line>', '--speed', args.speed, 'must be in 0..1000')
         params = parse_settings(args.set)
         ignition = ignition_argument(args.ignition)
-        from ..config import load_config
-        from ..simulation import Simulation
+        from forrocket_ros.config.loader import load_config
+        from forrocket_ros.simulation.loop import Simulation
         config = load_config(args.config)
         sim = Simulation(config, seed=args.seed, truth_rate=0.0, iip_rate=0.0, **ignition)
         bridge = MavlinkBridge(args.url, sim, params, log)

@@ -26,15 +26,14 @@ import math
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from forrocket_ros.constants import OMEGA_E
+from forrocket_ros.core.frames import dcm_to_quat, frd_to_flu, mat_vec, ned_to_enu
 from geometry_msgs.msg import PoseStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, Imu, MagneticField, NavSatFix, NavSatStatus
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import String
-
-from .constants import OMEGA_E
-from .frames import dcm_to_quat, frd_to_flu, mat_vec, ned_to_enu
 
 NS_PER_S = 1_000_000_000
 # variance given to a field a sensor does not measure (GNSS twist angular rate)
@@ -455,9 +454,9 @@ class Translator:
     """
 
     def __init__(self, variances, ground_height, params, reuse=False):
-        from .sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
-        from .simulation import ImpactSample
-        from .state import Event, Truth
+        from forrocket_ros.core.state import Event, Truth
+        from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
+        from forrocket_ros.simulation.loop import ImpactSample
         self.variances = dict(variances)
         self.ground_height = float(ground_height)
         self.params = {name: params[name] for name in TRANSLATOR_PARAMETERS}

@@ -20,9 +20,9 @@ message is serialised once, published as bytes and written to a ``recording.BagR
 with the simulation time of publication as bag timestamp (parameters ``record_path``,
 ``record_storage``, ``record_overwrite``; see docs/RECORDING.md).
 
-Command line (also ``flight --bag PATH`` of ``forrocket_ros.batch``)::
+Command line (also ``flight --bag PATH`` of ``forrocket_ros.cli.batch``)::
 
-    python -m forrocket_ros.flight_bag [CONFIG] --bag PATH [--seed N]
+    python -m forrocket_ros.ros.flight_bag [CONFIG] --bag PATH [--seed N]
         [--storage mcap|sqlite3] [--overwrite] [--end-time S]
 """
 import argparse
@@ -30,12 +30,12 @@ from dataclasses import dataclass
 import sys
 import time
 
+from forrocket_ros.core.state import Event
+from forrocket_ros.errors import ConfigError, ForRocketError
+from forrocket_ros.recording.bag_writer import (BagRecorder, check_storage, RecordingError,
+                                                ros_type_name)
+from forrocket_ros.ros import interface, ros_msgs
 from rclpy.serialization import serialize_message
-
-from . import ros_msgs
-from .errors import ConfigError, ForRocketError
-from .recording import BagRecorder, check_storage, RecordingError, ros_type_name
-from .state import Event
 
 NS_PER_S = 1_000_000_000
 MAX_FLIGHT_TIME = 7200.0   # [s] a flight that has not landed by then is an error
@@ -52,19 +52,14 @@ class Topic:
 
 
 def node_topics():
-    """
-    Return the sim node's topics and QoS (``node.TOPICS``) in the order the bag declares them.
-
-    Imported lazily: node.py imports this module for :func:`record_publishers`.
-    """
-    from . import node
-    return tuple(Topic(name, ros_type_name(msg_type), qos) for name, msg_type, qos in node.TOPICS)
+    """Return the sim node's topics and QoS (``interface.TOPICS``) in the bag's order."""
+    return tuple(Topic(name, ros_type_name(msg_type), qos)
+                 for name, msg_type, qos in interface.TOPICS)
 
 
 def node_defaults():
     """Return the node's parameter defaults for frame ids, GNSS service bits and rates."""
-    from . import node
-    return {name: node.PARAMETERS[name][0]
+    return {name: interface.PARAMETERS[name][0]
             for name in ros_msgs.TRANSLATOR_PARAMETERS + ('truth_rate', 'iip_rate')}
 
 
@@ -93,7 +88,7 @@ class FlightTranslator:
     """
 
     def __init__(self, config, ground_height, params=None):
-        from .sensors.config import noise_variances
+        from forrocket_ros.sensors.config import noise_variances
         self.p = dict(node_defaults(), **(params or {}))
         self.translator = ros_msgs.Translator(noise_variances(config.sensors), ground_height,
                                               self.p)
@@ -149,8 +144,8 @@ def write_flight_bag(config, path, seed, storage='mcap', overwrite=False, *,
     still in the air then is an error. Returns a :class:`BagSummary`.
     Raises ConfigError for bad arguments, RecordingError/BagExistsError for the path.
     """
-    from .config import load_config
-    from .simulation import Simulation
+    from forrocket_ros.config.loader import load_config
+    from forrocket_ros.simulation.loop import Simulation
     wall0 = time.perf_counter()
     check_storage(storage, '<flight_bag>', 'storage')
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -199,12 +194,6 @@ def write_flight_bag(config, path, seed, storage='mcap', overwrite=False, *,
 
 
 # ---------------------------------------------------------------------- live node recording
-RECORD_PARAMETERS = {
-    'record_path': ('', "record what the node publishes to this rosbag2 bag directory; '' = "
-                        'off. An existing bag is never overwritten unless record_overwrite'),
-    'record_storage': ('mcap', "bag storage: 'mcap' (default) or 'sqlite3'"),
-    'record_overwrite': (False, 'replace an existing bag at record_path'),
-}
 
 
 class RecordingPublisher:
@@ -299,7 +288,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.bag is None:
         parser.error('--bag PATH is required')
-    from .config import default_config_path, load_config
+    from forrocket_ros.config.loader import default_config_path, load_config
     try:
         config = load_config(args.config or default_config_path())
         summary = write_flight_bag(config, args.bag, args.seed, args.storage, args.overwrite,

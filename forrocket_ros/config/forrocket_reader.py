@@ -32,13 +32,14 @@ import json
 import math
 from pathlib import Path
 
-from forrocket_ros.config import (CanopyConfig, check_engine, check_vehicle, constant_table,
-                                  EngineConfig, LaunchConfig, MassProperty, MAX_RAIL_LENGTH,
-                                  read_csv, RecoveryConfig, Section, SimConfig, SolverConfig,
-                                  VehicleConfig)
+from forrocket_ros.config.reading import (check_engine, check_vehicle, constant_table, read_csv,
+                                          Section)
+from forrocket_ros.config.schema import (CanopyConfig, EngineConfig, LaunchConfig, MassProperty,
+                                         MAX_RAIL_LENGTH, RecoveryConfig, SimConfig, SolverConfig,
+                                         VehicleConfig)
+from forrocket_ros.core.tables import Table1D
+from forrocket_ros.core.wind import NoWind, WindTable
 from forrocket_ros.errors import ConfigError
-from forrocket_ros.tables import Table1D
-from forrocket_ros.wind import NoWind, WindTable
 
 FIN_CANT_FACTOR = 4.0          # the reference program's roll-moment multiplier (4 fins)
 RAIL_FRICTION = 0.2            # the reference program's rail friction coefficient [-]

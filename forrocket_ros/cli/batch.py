@@ -24,9 +24,9 @@ import argparse
 import math
 import sys
 
-from forrocket_ros.config import load_config
+from forrocket_ros.config.loader import load_config
+from forrocket_ros.core.flight import Flight
 from forrocket_ros.errors import ConfigError, ForRocketError
-from forrocket_ros.flight import Flight
 
 G0 = 9.80665      # standard gravity, for accelerations in g [m/s^2]
 
@@ -216,7 +216,7 @@ def format_summary(s):
 
 def csv_rows(samples):
     """Yield the CSV trajectory rows (lists of strings) of sampled Truths."""
-    from forrocket_ros.frames import dcm_to_euler321
+    from forrocket_ros.core.frames import dcm_to_euler321
     for tr in samples:
         psi, theta, phi = dcm_to_euler321(tr.dcm_bn)
         e, n, u = tr.pos_enu
@@ -291,7 +291,7 @@ def _parser():
     p.add_argument('--end-time', metavar='S', type=float, default=None,
                    help='override the end-time cap [s]')
     p.add_argument('--quiet', action='store_true', help='do not print the summary')
-    # rosbag2 output (forrocket_ros.flight_bag; imported only when --bag is given)
+    # rosbag2 output (forrocket_ros.ros.flight_bag; imported only when --bag is given)
     p.add_argument('--bag', metavar='PATH', default=None,
                    help="also write the sim node's topics to this rosbag2 bag (no DDS)")
     p.add_argument('--seed', type=int, default=0, help='sensor noise seed for --bag')
@@ -317,7 +317,7 @@ def main(argv=None):
         if args.kml:
             write_kml(args.kml, result)
         if args.bag:
-            from forrocket_ros import flight_bag
+            from forrocket_ros.ros import flight_bag
             bag = flight_bag.write_flight_bag(config, args.bag, args.seed, args.storage,
                                               args.overwrite, end_time=args.end_time)
             if not args.quiet:

@@ -1,0 +1,1 @@
+"""Flight-software logic examples, free of ROS: ``detector`` (barometric apogee and main)."""

@@ -1,0 +1,288 @@
+"""
+The project's YAML rocket file (README.md, "Rocket configuration") -> ``schema.SimConfig``.
+
+Keys ending in ``_deg`` are degrees, everything else is SI; every key is read through a
+``reading.Section`` so an unknown key is an error naming it.
+"""
+from collections.abc import Mapping
+import math
+from pathlib import Path
+
+from forrocket_ros.config.reading import (_is_number, _REQUIRED, check_engine, check_vehicle,
+                                          check_x_cp, constant_table, proportional_mass_flow,
+                                          read_csv, Section)
+from forrocket_ros.config.schema import (CANOPY_MODES, CanopyConfig, EngineConfig,
+                                         GRAVITY_MODELS, LaunchConfig, MassProperty,
+                                         MAX_RAIL_LENGTH, RecoveryConfig, SimConfig,
+                                         SolverConfig, TRIGGERS, VehicleConfig)
+from forrocket_ros.core.tables import Table1D
+from forrocket_ros.core.wind import NoWind, PowerLawWind, WindTable
+from forrocket_ros.errors import ConfigError
+
+
+def load_yaml(path):
+    """Read the project's YAML file (see README.md, "Rocket configuration") into a SimConfig."""
+    import yaml
+    source = str(path)
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as exc:
+        raise ConfigError(source, '<file>', None, f'not valid YAML: {exc}') from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(source, '<file>', None, f'not UTF-8 text: {exc}') from None
+    except OSError as exc:
+        raise ConfigError(source, '<file>', None, f'cannot read: {exc}') from None
+    return config_from_mapping(data, source, Path(path).parent)
+
+
+def config_from_mapping(data, source='<mapping>', base_dir='.'):
+    """Validate a YAML-shaped mapping (README.md, "Rocket configuration") into a SimConfig."""
+    top = Section(data, source, '', base_dir)
+    name = top.string('name', Path(str(source)).stem)
+    launch = _yaml_launch(top.section('launch'))
+    vehicle = _yaml_vehicle(top.section('vehicle'))
+    engine = _yaml_engine(top.section('engine'), vehicle.propellant_mass)
+    recovery = _yaml_recovery(top.section('recovery', required=False))
+    wind = _yaml_wind(top.section('wind', required=False), launch.ground_height)
+    solver = _yaml_solver(top.section('solver', required=False))
+    sensors_raw = top.raw('sensors', None)
+    if sensors_raw is not None and not isinstance(sensors_raw, Mapping):
+        raise top.error('sensors', sensors_raw, 'expected a mapping')
+    top.finish()
+    return SimConfig(source, name, launch, vehicle, engine, recovery, wind, solver,
+                     sensors_raw)
+
+
+def _yaml_launch(s):
+    lat = s.angle('latitude_deg', minimum=-90.0, maximum=90.0)
+    lon = s.angle('longitude_deg', minimum=-180.0, maximum=360.0)
+    height = s.number('height', 0.0, minimum=-500.0, maximum=10000.0, unit='m')
+    ground = s.number('ground_height', height, minimum=-500.0, maximum=height, unit='m')
+    if 'ignition_time' in s.mapping and s.mapping['ignition_time'] is None:
+        ignition = s.raw('ignition_time', None)     # null: wait on the pad for launch()
+    else:
+        ignition = s.number('ignition_time', 0.0, minimum=0.0, unit='s')
+    cfg = LaunchConfig(
+        latitude=lat, longitude=lon, height=height, ground_height=ground,
+        azimuth=s.angle('azimuth_deg', 0.0, minimum=-360.0, maximum=360.0),
+        elevation=s.angle('elevation_deg', 85.0, above=0.0, maximum=90.0),
+        roll=s.angle('roll_deg', 0.0, minimum=-360.0, maximum=360.0),
+        rail_length=s.number('rail_length', 5.0, minimum=0.0, maximum=MAX_RAIL_LENGTH,
+                             unit='m'),
+        rail_friction=s.number('rail_friction', 0.0, minimum=0.0, maximum=1.0),
+        ignition_time=ignition)
+    s.finish()
+    return cfg
+
+
+def _mass_property(s, k, unit):
+    """Read a mass property: a number, {full, empty} or {time, value} (burn-time table)."""
+    v = s.raw(k)
+    if _is_number(v):
+        x = s.number(k, unit=unit)
+        return MassProperty('constant', x, x)
+    if not isinstance(v, Mapping):
+        raise s.error(k, v, 'expected a number, {full, empty} or {time, value}')
+    sub = s.section(k)
+    if 'time' in v or 'value' in v:
+        t = Table1D.checked(sub.numbers('time'), sub.numbers('value'), 'hold', s.source,
+                            s.key(k))
+        sub.finish()
+        return MassProperty('burn_time', t.ys[0], t.ys[-1], t)
+    full = sub.number('full', unit=unit)
+    empty = sub.number('empty', unit=unit)
+    sub.finish()
+    return MassProperty('propellant', full, empty)
+
+
+def _mach_tables(s, mach, names, source):
+    """Read coefficient keys as constants or lists on the ``mach`` grid."""
+    out = {}
+    for k, default in names:
+        v = s.raw(k, default)
+        if v is None:
+            out[k] = None
+        elif _is_number(v):
+            out[k] = constant_table(s.number(k, default), source, s.key(k))
+        else:
+            ys = s.numbers(k)
+            if mach is None:
+                raise s.error(k, v, 'a list needs the mach list beside it')
+            out[k] = Table1D.checked(mach, ys, 'hold', source, s.key(k))
+    return out
+
+
+def _yaml_vehicle(s):
+    diameter = s.number('diameter', above=0.0, maximum=10.0, unit='m')
+    length = s.number('length', above=0.0, maximum=100.0, unit='m')
+    ms = s.section('mass')
+    inert = ms.number('inert', above=0.0, unit='kg')
+    prop = ms.number('propellant', minimum=0.0, unit='kg')
+    ms.finish()
+    x_cg = _mass_property(s, 'x_cg', 'm')
+    inertia = s.section('inertia')
+    i_roll = _mass_property(inertia, 'roll', 'kg m^2')
+    i_pitch = _mass_property(inertia, 'pitch', 'kg m^2')
+    # yaw defaults to pitch (an axisymmetric rocket), in whatever form pitch was given
+    i_yaw = _mass_property(inertia, 'yaw', 'kg m^2') if inertia.has('yaw') else i_pitch
+    inertia.finish()
+    x_thrust = s.number('x_thrust', 0.0, unit='m')
+    aero = s.section('aero')
+    source = s.source
+    if aero.has('file'):
+        p = aero.path('file')
+        rows = read_csv(p, source, aero.key('file'), 5)
+        cols = list(zip(*rows))
+        mach = cols[0]
+        key = aero.key('file')
+        tabs = {'ca': Table1D.checked(mach, cols[1], 'hold', str(p), key + ':ca'),
+                'ca_burnout': Table1D.checked(mach, cols[2], 'hold', str(p), key + ':ca_burnout'),
+                'cn_alpha': Table1D.checked(mach, cols[3], 'hold', str(p), key + ':cn_alpha'),
+                'x_cp': Table1D.checked(mach, cols[4], 'hold', str(p), key + ':x_cp')}
+        tabs.update(_mach_tables(aero, mach, (('cl_delta', 0.0), ('clp', 0.0), ('cmq', 0.0),
+                                              ('cnr', None)), source))
+    else:
+        mach = aero.numbers('mach', None)
+        tabs = _mach_tables(aero, mach, (('ca', _REQUIRED), ('ca_burnout', None),
+                                         ('cn_alpha', _REQUIRED), ('x_cp', _REQUIRED),
+                                         ('cl_delta', 0.0), ('clp', 0.0), ('cmq', 0.0),
+                                         ('cnr', None)), source)
+    if tabs.get('ca_burnout') is None:
+        tabs['ca_burnout'] = tabs['ca']
+    if tabs.get('cnr') is None:
+        tabs['cnr'] = tabs['cmq']
+    fin_cant = aero.angle('fin_cant_deg', 0.0, minimum=-45.0, maximum=45.0)
+    aero.finish()
+    s.finish()
+    vehicle = VehicleConfig(
+        diameter=diameter, length=length, inert_mass=inert, propellant_mass=prop,
+        x_cg=x_cg, inertia_roll=i_roll, inertia_pitch=i_pitch, inertia_yaw=i_yaw,
+        x_thrust=x_thrust, ca=tabs['ca'], ca_burnout=tabs['ca_burnout'],
+        cn_alpha=tabs['cn_alpha'], x_cp=tabs['x_cp'], cl_delta=tabs['cl_delta'],
+        fin_cant=fin_cant, fin_cant_factor=1.0, clp=tabs['clp'], cmq=tabs['cmq'],
+        cnr=tabs['cnr'])
+    check_vehicle(vehicle, source, s.prefix, aero.prefix)
+    check_x_cp(vehicle, source, s.key('aero.x_cp'))
+    return vehicle
+
+
+def _yaml_engine(s, propellant_mass):
+    source = s.source
+    if s.has('thrust_file'):
+        p = s.path('thrust_file')
+        rows = read_csv(p, source, s.key('thrust_file'), 2)
+        cols = list(zip(*rows))
+        thrust = Table1D.checked(cols[0], cols[1], 'zero', str(p), s.key('thrust_file'))
+        if len(rows[0]) >= 3 and all(len(r) >= 3 for r in rows):
+            mdot = Table1D.checked(cols[0], cols[2], 'zero', str(p), s.key('thrust_file'))
+        else:
+            mdot = proportional_mass_flow(thrust, propellant_mass, source, s.key('thrust_file'))
+    else:
+        c = s.section('thrust_curve')
+        times = c.numbers('time')
+        thrust = Table1D.checked(times, c.numbers('thrust'), 'zero', source, c.key('thrust'))
+        if c.has('mass_flow'):
+            mdot = Table1D.checked(times, c.numbers('mass_flow'), 'zero', source,
+                                   c.key('mass_flow'))
+        else:
+            mdot = proportional_mass_flow(thrust, propellant_mass, source, c.key('thrust'))
+        c.finish()
+    if s.has('nozzle_exit_area') and s.has('nozzle_exit_diameter'):
+        raise s.error('nozzle_exit_area', s.raw('nozzle_exit_area'),
+                      'give nozzle_exit_area or nozzle_exit_diameter, not both')
+    if s.has('nozzle_exit_diameter'):
+        d = s.number('nozzle_exit_diameter', minimum=0.0, maximum=5.0, unit='m')
+        area = math.pi * d * d / 4.0
+    else:
+        area = s.number('nozzle_exit_area', 0.0, minimum=0.0, maximum=20.0, unit='m^2')
+    throttleable = s.boolean('throttleable', False)
+    min_throttle = s.number('min_throttle', 0.0 if throttleable else 1.0, minimum=0.0,
+                            maximum=1.0)
+    engine = EngineConfig(
+        thrust=thrust, mass_flow=mdot, nozzle_exit_area=area,
+        misalignment_y=s.angle('misalignment_y_deg', 0.0, minimum=-10.0, maximum=10.0),
+        misalignment_z=s.angle('misalignment_z_deg', 0.0, minimum=-10.0, maximum=10.0),
+        throttleable=throttleable, min_throttle=min_throttle,
+        cutoff_time=s.number('cutoff_time', None, above=0.0, unit='s'))
+    s.finish()
+    check_engine(engine, propellant_mass, source, s.prefix)
+    return engine
+
+
+def _yaml_recovery(s):
+    canopies = []
+    raw = s.raw('canopies', [])
+    if isinstance(raw, Mapping) or isinstance(raw, str) or not hasattr(raw, '__iter__'):
+        raise s.error('canopies', raw, 'expected a list of canopies')
+    names = set()
+    for i, item in enumerate(raw):
+        c = Section(item, s.source, f'{s.key("canopies")}[{i}]', s.base_dir)
+        name = c.string('name')
+        if not name or name in names:
+            raise c.error('name', name, 'canopy names must be unique and not empty')
+        names.add(name)
+        trig = c.raw('trigger', 'command')
+        trig = (trig,) if isinstance(trig, str) else trig
+        if not hasattr(trig, '__iter__') or isinstance(trig, Mapping):
+            raise c.error('trigger', trig, f'expected one of {TRIGGERS} or a list of them')
+        trig = tuple(trig)
+        for t in trig:
+            if t not in TRIGGERS:
+                raise c.error('trigger', t, f'must be one of {", ".join(TRIGGERS)}')
+        triggers = tuple(t for t in trig if t != 'command')
+        altitude = c.number('altitude', None, above=0.0, unit='m')
+        time = c.number('time', None, minimum=0.0, unit='s')
+        if 'altitude' in triggers and altitude is None:
+            raise c.error('altitude', None, 'trigger altitude needs altitude [m above ground]')
+        if 'time' in triggers and time is None:
+            raise c.error('time', None, 'trigger time needs time [s after ignition]')
+        canopies.append(CanopyConfig(
+            name=name, cd_s=c.number('cd_s', above=0.0, maximum=1000.0, unit='m^2'),
+            triggers=triggers, altitude=altitude, time=time,
+            ejection_delay=c.number('ejection_delay', 0.0, minimum=0.0, maximum=600.0,
+                                    unit='s'),
+            inflation_time=c.number('inflation_time', 0.0, minimum=0.0, maximum=600.0,
+                                    unit='s'),
+            mode=c.string('mode', 'add', CANOPY_MODES)))
+        c.finish()
+    s.finish()
+    return RecoveryConfig(tuple(canopies))
+
+
+def _yaml_wind(s, ground_height):
+    model = s.string('model', 'none', ('none', 'table', 'power_law'))
+    if model == 'none':
+        wind = NoWind()
+    elif model == 'table':
+        if s.has('file'):
+            p = s.path('file')
+            cols = list(zip(*read_csv(p, s.source, s.key('file'), 3)))
+            wind = WindTable(cols[0], cols[1], cols[2], str(p), s.key('file'))
+        else:
+            wind = WindTable(s.numbers('height'), s.numbers('east'), s.numbers('north'),
+                             s.source, s.prefix)
+    else:
+        wind = PowerLawWind(
+            speed_ref=s.number('speed', minimum=0.0, maximum=100.0, unit='m/s'),
+            height_ref=s.number('reference_height', 5.0, above=0.0, unit='m'),
+            exponent_n=s.number('exponent', 6.0, above=0.0),
+            direction_from_deg=s.number('direction_from_deg', minimum=-360.0, maximum=360.0),
+            ground_height=ground_height, source=s.source, key=s.prefix)
+    s.finish()
+    return wind
+
+
+def _yaml_solver(s):
+    cfg = SolverConfig(
+        rtol=s.number('rtol', 1e-6, above=0.0, maximum=0.1),
+        atol_position=s.number('atol_position', 1e-3, above=0.0, maximum=100.0, unit='m'),
+        atol_velocity=s.number('atol_velocity', 1e-4, above=0.0, maximum=10.0, unit='m/s'),
+        atol_attitude=s.number('atol_attitude', 1e-5, above=0.0, maximum=0.1),
+        atol_rate=s.number('atol_rate', 1e-4, above=0.0, maximum=1.0, unit='rad/s'),
+        max_step=s.number('max_step', 1.0, above=0.0, maximum=100.0, unit='s'),
+        output_interval=s.number('output_interval', 0.1, above=0.0, maximum=100.0, unit='s'),
+        end_time=s.number('end_time', 3600.0, above=0.0, maximum=1.0e6, unit='s'),
+        gravity=s.string('gravity', 'central', GRAVITY_MODELS))
+    s.finish()
+    return cfg
