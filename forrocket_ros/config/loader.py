@@ -12,24 +12,34 @@ from forrocket_ros.config.yaml_reader import load_yaml
 from forrocket_ros.errors import ConfigError
 
 
-def default_config_path():
-    """Return the path of the bundled rocket ``config/default_rocket.yaml``."""
+def bundled_file(name):
+    """
+    Return the path of ``config/NAME`` shipped with the package (the checkout's or installed).
+
+    Looks in this checkout's ``config/`` first, then the ament share directory
+    (``share/forrocket_ros/config``), then a ``share/`` above an installed package; a
+    ConfigError naming the file when none has it.
+    """
     here = Path(__file__).resolve().parent
-    candidates = [here.parent.parent / 'config' / 'default_rocket.yaml']   # the repository
+    candidates = [here.parent.parent / 'config' / name]   # the checkout's config/
     try:
         from ament_index_python.packages import get_package_share_directory
-        candidates.append(Path(get_package_share_directory('forrocket_ros')) / 'config'
-                          / 'default_rocket.yaml')
+        candidates.append(Path(get_package_share_directory('forrocket_ros')) / 'config' / name)
     except Exception:   # noqa: BLE001 (not installed with ament: fall through)
         pass
     # an installed (non-editable) package: prefix/lib/pythonX/site-packages/forrocket_ros
     for parent in here.parents:
-        candidates.append(parent / 'share' / 'forrocket_ros' / 'config' / 'default_rocket.yaml')
+        candidates.append(parent / 'share' / 'forrocket_ros' / 'config' / name)
     for c in candidates:
         if c.is_file():
             return c
-    raise ConfigError('<package>', 'default_config_path', str(candidates[0]),
-                      'bundled config/default_rocket.yaml not found')
+    raise ConfigError('<package>', 'bundled_file', str(candidates[0]),
+                      f'bundled config/{name} not found')
+
+
+def default_config_path():
+    """Return the path of the bundled rocket ``config/default_rocket.yaml``."""
+    return bundled_file('default_rocket.yaml')
 
 
 def load_config(path=None, *, validate_sensors=True):

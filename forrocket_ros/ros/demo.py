@@ -26,6 +26,8 @@ import tempfile
 import threading
 import time
 
+import forrocket_ros
+
 STATUS = 'sim: flight'
 
 
@@ -46,16 +48,9 @@ def _bundled_command_only(directory):
 
 
 def _avionics_params():
-    """Return the avionics parameter file (repository or installed share), or None."""
-    here = Path(__file__).resolve().parent
-    candidates = [here.parent / 'config' / 'avionics.yaml']
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(Path(get_package_share_directory('forrocket_ros')) / 'config'
-                          / 'avionics.yaml')
-    except Exception:   # noqa: BLE001: not installed with ament
-        pass
-    return next((c for c in candidates if c.is_file()), None)
+    """Return the avionics parameter file (the checkout's or the installed share)."""
+    from forrocket_ros.config.loader import bundled_file
+    return bundled_file('avionics.yaml')
 
 
 class Child:
@@ -122,7 +117,7 @@ def run(args):
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('PYTHONUNBUFFERED', '1')
-    repo = str(Path(__file__).resolve().parent.parent)
+    repo = str(Path(forrocket_ros.__file__).resolve().parent.parent)   # the package's root
     env['PYTHONPATH'] = os.pathsep.join(p for p in (repo, env.get('PYTHONPATH', '')) if p)
     tmp = tempfile.TemporaryDirectory(prefix='forrocket_demo_')
     rocket = Path(args.config) if args.config else _bundled_command_only(tmp.name)
@@ -132,9 +127,7 @@ def run(args):
                '-p', f'real_time_factor:={args.rtf}', '-p', f'launch_delay:={args.launch_delay}',
                '-p', f'seed:={args.seed}', '-p', 'diagnostics_rate:=2.0']
     avionics_cmd = [sys.executable, '-m', 'forrocket_ros.ros.avionics', '--ros-args']
-    params = _avionics_params()
-    if params is not None:
-        avionics_cmd += ['--params-file', str(params)]
+    avionics_cmd += ['--params-file', str(_avionics_params())]
 
     def notable(line):
         return '[WARN]' in line or '[ERROR]' in line or 'commanding' in line \
