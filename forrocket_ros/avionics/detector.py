@@ -35,6 +35,7 @@ import math
 from forrocket_ros.core.atmosphere import pressure_altitude
 
 PAD, ASCENT, DESCENT, MAIN, DONE = 'pad', 'ascent', 'descent', 'main', 'done'
+DISARMED = 'disarmed'
 
 
 @dataclass(frozen=True)
@@ -83,8 +84,16 @@ class ApogeeDetector:
     ``update(t, pressure, variance=0.0)`` with the sample time [s], static pressure [Pa] and
     its variance [Pa^2] (0 = unknown: ``pressure_noise`` is used) returns the canopy names to
     deploy now (usually empty). ``state`` is 'pad', 'ascent', 'descent' (drogue commanded),
-    'main' (main commanded) or 'done'; ``height`` [m] and ``vertical_speed`` [m/s] are the
-    filtered estimates above the pad; ``apogee_time`` / ``apogee_height`` the detection.
+    'main' (main commanded), 'done' or 'disarmed' (see :meth:`check_launch`); ``height`` [m]
+    and ``vertical_speed`` [m/s] are the filtered estimates above the pad; ``apogee_time`` /
+    ``apogee_height`` the detection.
+
+    Readiness: the ground reference is complete (``ready``) once ``ground_samples +
+    ground_delay`` pad readings are in; ``ready_time`` [s] is the stamp of the reading that
+    completed it. Launch is never declared before that. A detector that learns of a launch
+    it did not see from the pad (:meth:`check_launch`) disarms itself for good (until
+    :meth:`reset`): its reference would be a height in flight, so its main would fire
+    kilometres too high.
     """
 
     def __init__(self, config=None):
@@ -95,6 +104,9 @@ class ApogeeDetector:
         """Back to the pad: forget the ground reference and the filter."""
         self.state = PAD
         self.ground = None
+        self.first_time = None       # stamp of the first reading [s]
+        self.ready_time = None       # stamp of the reading that completed the reference [s]
+        self.disarm_reason = ''
         self._pad = deque(maxlen=self.config.ground_samples + self.config.ground_delay)
         self.height = 0.0
         self.vertical_speed = 0.0
@@ -117,6 +129,10 @@ class ApogeeDetector:
         if self._t is not None and not t > self._t:
             self.rejected += 1                      # duplicate or out of order
             return []
+        if self.state == DISARMED:
+            return []
+        if self.first_time is None:
+            self.first_time = t
         h_abs = pressure_altitude(pressure)
         sigma_p = math.sqrt(variance) if variance > 0.0 else self.config.pressure_noise
         dh_dp = abs(pressure_altitude(pressure + 1.0) - h_abs)   # [m/Pa]
@@ -125,9 +141,38 @@ class ApogeeDetector:
             self._pad.append(h_abs)
             n = max(1, len(self._pad) - self.config.ground_delay)
             self.ground = sum(self._pad[i] for i in range(n)) / n
+            if self.ready_time is None and self.ready:
+                self.ready_time = t
         z = h_abs - self.ground
         self._filter(t, z, r)
         return self._decide(t)
+
+    @property
+    def ready(self):
+        """Return True once the ground reference holds all its pad readings."""
+        return self.ready_time is not None or len(self._pad) == self._pad.maxlen
+
+    def check_launch(self, t_launch):
+        """
+        Check a launch (ignition) at clock time ``t_launch`` [s] against what was seen.
+
+        Unless the reference was complete before ``t_launch`` (``ready_time`` <=
+        ``t_launch``), the detector disarms (state 'disarmed', no deployments ever) and
+        returns the reason; otherwise returns ''. Idempotent.
+        """
+        if self.state == DISARMED:
+            return self.disarm_reason
+        if self.ready_time is not None and self.ready_time <= t_launch:
+            return ''
+        if self.first_time is None or self.first_time > t_launch:
+            why = 'no pad reading before it'
+        else:
+            why = (f'only {len(self._pad)} of {self._pad.maxlen} pad readings before it '
+                   '(ground_samples + ground_delay)')
+        self.state = DISARMED
+        self.disarm_reason = (f'launch at t = {t_launch:.3f} s before the ground reference was '
+                              f'complete ({why}): disarmed, no deployments')
+        return self.disarm_reason
 
     # ------------------------------------------------------------------ filter
     def _filter(self, t, z, r):
@@ -158,7 +203,7 @@ class ApogeeDetector:
         c = self.config
         out = []
         if self.state == PAD:
-            if self.height > c.launch_altitude:
+            if self.height > c.launch_altitude and self.ready:
                 self.state = ASCENT
                 self.launch_time = t
             else:

@@ -106,11 +106,12 @@ def fly(config, interval=None, end_time=None, trajectory=False):
     sample()
     while not (flight.landed or flight.ended):
         n += 1
-        target = n * interval
+        target = min(n * interval, flight.end_time)    # the last sample exactly at the cap
         for ev in flight.peek_events(target):
             if ev.t > flight.t:
                 sample(flight.advance_to(ev.t))
-        sample(flight.advance_to(target))
+        if target > flight.t or not flight.ended:
+            sample(flight.advance_to(target))
     return BatchResult(summary(config, flight, best, at_event, interval), flight, samples)
 
 

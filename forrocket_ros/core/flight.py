@@ -30,13 +30,17 @@ deploy           a canopy's trigger or the deploy() command; detail: canopy name
 open             a canopy fully inflated; detail: canopy name
 throttle         set_throttle(); value: throttle fraction [-]
 landing          height - ground height = 0 from above (ends the flight); value: speed [m/s]
+end              the end-time cap ``solver.end_time`` reached before the landing (ends the
+                 flight); detail: 'end_time cap'
 ===============  =========================================================================
 
 A command (launch, deploy, set_throttle) applies at the current time ``t``: the look-ahead
 beyond ``t`` is discarded and the integrator restarts from the interpolated state with the
 new discrete state. ``advance_to`` returns the events not yet returned whose time is <= t
-(so those caused by a command appear in the next call). After ``solver.end_time`` the
-flight stops (``ended``) and ``truth()`` keeps reporting the state at the cap.
+(so those caused by a command appear in the next call). The end-time cap
+(``solver.end_time``) ends the flight: an ``end`` event (detail 'end_time cap') at the cap,
+``ended`` is True once ``t`` reaches it, and ``truth()`` keeps reporting the state at the cap
+(a caller that wants the last sample exactly there advances to ``end_time``).
 
 Phases: 'pad' (before ignition), 'rail', 'powered' (burning, off the rail), 'coast', 'descent'
 (after apogee or once a canopy is out), 'landed'.
@@ -170,7 +174,7 @@ class Flight:
         self.t = 0.0
         self.phase = 'pad'
         self.events = []
-        self.ended = False
+        self._capped = False        # the look-ahead has reached the end-time cap
         self.landed = False
         self._unreported = []
         self._pending = []          # [(t, seq, Event, phase_after)] ahead of self.t
@@ -193,6 +197,16 @@ class Flight:
     # ------------------------------------------------------------------ public API
 
     @property
+    def ended(self):
+        """Return True once ``t`` has reached the end-time cap (``solver.end_time``)."""
+        return self._capped and self.t >= self._end_time - TIME_EPS
+
+    @property
+    def end_time(self):
+        """Return the end-time cap [s of flight time]."""
+        return self._end_time
+
+    @property
     def canopies(self):
         """Return the canopy names (in configuration order)."""
         return tuple(self._canopy_cfg)
@@ -212,7 +226,7 @@ class Flight:
         t = float(t)
         if not t >= self.t:
             raise ValueError(f'advance_to({t!r}): cannot go back from t = {self.t!r} s')
-        while self._segments[-1].t1 < t and not self.ended:
+        while self._segments[-1].t1 < t and not self._capped:
             self._extend()
         pending = self._pending
         while pending and pending[0][0] <= t:
@@ -234,7 +248,7 @@ class Flight:
         them. Lets a caller stop exactly at an event time (the batch summary does).
         """
         t = float(t)
-        while self._segments[-1].t1 < t and not self.ended:
+        while self._segments[-1].t1 < t and not self._capped:
             self._extend()
         return [p[2] for p in self._pending if p[0] <= t]
 
@@ -403,6 +417,7 @@ class Flight:
         seg.t1 = t
         seg.y1 = y
         self._pending = [p for p in self._pending if p[0] <= t]
+        self._capped = False        # (the cap is found again by the new look-ahead)
         self._cache_t = None
         return y
 
@@ -669,12 +684,12 @@ class Flight:
         new = mode
         for _bp, action, name in acts:
             if action == 'end':
-                self.ended = True
-                seg = self._segments[-1]
-                seg.t1 = math.inf
-                seg.y1 = list(y)
-                seg.sol = None
+                # at rest in the state at the cap from there on (the segment before it keeps
+                # its interpolant: a sample before the cap reads its own instant)
+                self._capped = True
+                self._segments.append(_Segment(t, math.inf, mode, None, list(y)))
                 self._solver = None
+                self._add_pending(Event('end', t, d.height, 'end_time cap'), None)
                 return
             if action == 'burnout' and new.burning:
                 new = self._burnout(new, t)

@@ -36,7 +36,7 @@ import math
 import time
 
 from forrocket_ros.core.state import Event, Truth
-from forrocket_ros.errors import CommandError, ConfigError
+from forrocket_ros.errors import CommandError, ConfigError, shown
 from forrocket_ros.mavlink import encode
 from forrocket_ros.mavlink.link import Link
 from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
@@ -61,7 +61,7 @@ BRIDGE_COUNTERS = (
     'hil_sensor_sent', 'hil_gps_sent', 'hil_state_sent', 'heartbeats_sent',
     'actuator_controls', 'lockstep_steps', 'lockstep_engagements', 'lockstep_disengagements',
     'lockstep_stalls', 'stale_controls', 'unawaited_controls', 'commands', 'acks_sent',
-    'retransmissions',
+    'retransmissions', 'denied_params',
     'commands_not_for_us', 'deploys', 'launches', 'throttle_set', 'throttle_refused',
     'peer_heartbeats', 'ignored_messages', 'handler_errors', 'clipped_fields',
 )
@@ -208,6 +208,39 @@ def ros_parameters(prefix='mavlink_'):
     return [(prefix + f.name, f.default, PARAMETER_DOCS[f.name]) for f in fields(BridgeParams)]
 
 
+def _integral_in(x, low, high):
+    return math.isfinite(x) and x == int(x) and low <= x <= high
+
+
+def command_params_problem(cmd):
+    """
+    Return why the parameters ``cmd`` (an ``encode.Command``) uses are unacceptable, or ''.
+
+    DO_PARACHUTE: param1 one of 0, 1, 2; for a release, param2 an integer 0..255 (the canopy
+    selector). COMPONENT_ARM_DISARM: param1 0 or 1. Unused parameters are not checked (NaN
+    means "unused" in MAVLink). Values are shown cut (``errors.shown``).
+    """
+    p = cmd.params
+    if cmd.command == MAV_CMD_DO_PARACHUTE:
+        if not _integral_in(p[0], 0, 2):
+            return f'param1 (action) = {shown(p[0])}: expected 0 (disable), 1 (enable) or 2 ' \
+                   '(release)'
+        if p[0] == 2 and not _integral_in(p[1], 0, 255):
+            return f'param2 (canopy) = {shown(p[1])}: expected 0 (the next) or 1..255'
+    elif cmd.command == MAV_CMD_COMPONENT_ARM_DISARM:
+        if not _integral_in(p[0], 0, 1):
+            return f'param1 (arm) = {shown(p[0])}: expected 1 (arm) or 0 (disarm)'
+    return ''
+
+
+def warn_throttled(log, text, period=1.0):
+    """Log a warning at most once per ``period`` [s] per call site (an rclpy logger)."""
+    try:
+        log.warning(text, throttle_duration_sec=period)
+    except TypeError:           # a logging.Logger: no throttling there
+        log.warning(text)
+
+
 class CommandHandler:
     """
     Decides COMMAND_LONG results and carries them out on the simulation.
@@ -247,7 +280,12 @@ class CommandHandler:
         if cmd.confirmation > 0 and key in self._results:
             self._c['retransmissions'] += 1
             return self._results[key]
-        if cmd.command == MAV_CMD_DO_PARACHUTE:
+        reason = command_params_problem(cmd)
+        if reason:
+            result = DENIED
+            self._c['denied_params'] += 1
+            warn_throttled(self._log, f'MAVLink: COMMAND_LONG {cmd.command} DENIED: {reason}')
+        elif cmd.command == MAV_CMD_DO_PARACHUTE:
             result = self._parachute(cmd)
         elif cmd.command == MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm(cmd)
@@ -655,7 +693,13 @@ class MavlinkBridge:
             self.counters['commands_not_for_us'] += 1
             return
         self.counters['commands'] += 1
-        result = self.commands.handle(cmd)
+        try:
+            result = self.commands.handle(cmd)
+        except Exception as err:    # noqa: B902  (every command gets its answer)
+            self.counters['handler_errors'] += 1
+            warn_throttled(self._log, f'MAVLink: COMMAND_LONG {cmd.command} FAILED: '
+                                      f'{shown(err)}')
+            result = FAILED
         self._send(mavlink.MAVLink_command_ack_message(**encode.command_ack_fields(
             cmd.command, result, cmd.source_system, cmd.source_component)))
         self.counters['acks_sent'] += 1

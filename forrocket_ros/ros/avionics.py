@@ -5,6 +5,12 @@ Example recovery avionics: barometer-only apogee detection, drogue at apogee, ma
 publishes the canopy names on ``cmd/deploy`` (what the ``sim`` node obeys). It reads only the
 barometer, never the truth topics. ``config/avionics.yaml`` holds the parameters.
 
+Readiness: it publishes its state on ``avionics/status`` (``std_msgs/String``, reliable,
+transient local: a late subscriber gets the last one): ``ready`` once its ground reference
+holds all its pad readings (a launcher such as the demo ignites only then), ``disarmed: why``
+when the ``events`` topic reports an ignition it did not see from the pad (it then never
+commands anything until a ``reset`` event re-arms it).
+
 The decision logic is :class:`forrocket_ros.avionics.detector.ApogeeDetector` (no ROS; its
 docstring says how it works).
 """
@@ -66,6 +72,12 @@ def _node_class():
                 values[f.name] = self.declare_parameter(f.name, default, d).value
             self.detector = ApogeeDetector(AvionicsConfig(**values))
             self.pub = self.create_publisher(String, 'cmd/deploy', reliable)
+            status_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                                    reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.status_pub = self.create_publisher(String, 'avionics/status', status_qos)
+            self._status = None
+            self._set_status('waiting for pad readings')
             self.create_subscription(FluidPressure, 'baro/pressure', self.on_pressure,
                                      qos_profile_sensor_data)
             self.create_subscription(String, 'events', self.on_event, events_qos)
@@ -82,6 +94,10 @@ def _node_class():
             except Exception as exc:   # noqa: BLE001: a bad reading must not stop us
                 self.get_logger().warning(f'pressure {msg.fluid_pressure!r} ignored: {exc}')
                 return
+            if det.ready and self._status.startswith('waiting'):
+                self._set_status('ready')
+                self.get_logger().info(
+                    f'ready: ground reference from the pad at t = {det.ready_time:.2f} s')
             if det.state != self._last_state:
                 self.get_logger().info(
                     f'{self._last_state} -> {det.state} at t = {t:.2f} s, '
@@ -97,10 +113,25 @@ def _node_class():
                 record = json.loads(msg.data)
             except ValueError:
                 return
-            if record.get('event') == 'reset':
+            name = record.get('event')
+            if name == 'reset':
                 self.detector.reset()
                 self._last_state = self.detector.state
+                self._set_status('waiting for pad readings')
                 self.get_logger().info('simulation reset: back on the pad, re-armed')
+            elif name in ('ignition', 'launch') and isinstance(record.get('stamp'),
+                                                               (int, float)):
+                was = self.detector.state
+                reason = self.detector.check_launch(float(record['stamp']))
+                if reason and was != self.detector.state:
+                    self._last_state = self.detector.state
+                    self._set_status(f'disarmed: {reason}')
+                    self.get_logger().error(reason)
+
+        def _set_status(self, text):
+            if text != self._status:
+                self._status = text
+                self.status_pub.publish(String(data=text))
 
     return AvionicsNode
 

@@ -5,18 +5,32 @@ The demo (``make demo``): a real-time flight of the bundled rocket, recovered by
 
 Starts two separate processes, exactly as a user would (no colcon needed: ``python -m``):
 
-* ``forrocket_ros.ros.node`` (the ``sim`` node) in real time, launching after ``--launch-delay``;
+* ``forrocket_ros.ros.node`` (the ``sim`` node) in real time, waiting on the pad;
 * ``forrocket_ros.ros.avionics``, which listens only to ``baro/pressure`` and commands the drogue
   at apogee and the main 300 m above the pad on ``cmd/deploy``.
 
+Readiness handshake: the sim stays on the pad until the avionics reports ``ready`` on
+``avionics/status`` (its ground reference is taken from the pad) and ``--launch-delay``
+seconds of simulated time have passed; then this process calls the sim's ``~/launch``. So
+on a loaded machine the flight waits for the avionics, never the other way round.
+
 For the bundled rocket the demo hands the sim a copy whose parachutes are on command only,
-so the recovery is really the avionics' doing (with ``--config`` the file is used as it is).
-This process listens over DDS and prints a status line (simulation time, phase, height above
-the pad, speed, Mach) and every event as it happens; it stops both processes after the
-landing and exits 0 (1 if a process died or the flight did not end within ``--timeout``).
+so the recovery is really the avionics' doing (with ``--config`` the file is used as it is;
+canopies the avionics does not name are reported before the start). This process listens over
+DDS and prints a status line (simulation time, phase, height above the pad, speed, Mach, the
+achieved real-time factor when the machine cannot keep the requested one) and every event as
+it happens; it stops both processes after the landing or the end-time cap.
+
+Outcome check: the drogue must be deployed no earlier than the apogee and within
+``--apogee-tolerance`` s after it, the main within ``--main-tolerance`` m of the avionics'
+``main_altitude`` (for every canopy the configuration leaves to a command). Exit status 0 when
+the flight ended and the check passed, 1 when it failed (the reasons are printed), a process
+died or nothing ended within ``--timeout``; 2 for a bad configuration; Ctrl-C or SIGTERM stop
+both processes and exit 0.
 """
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 import signal
@@ -47,8 +61,8 @@ def _bundled_command_only(directory):
 
 def _avionics_params():
     """Return the avionics parameter file (repository or installed share), or None."""
-    here = Path(__file__).resolve().parent
-    candidates = [here.parent / 'config' / 'avionics.yaml']
+    repo = Path(__file__).resolve().parent.parent.parent     # forrocket_ros/ros/demo.py
+    candidates = [repo / 'config' / 'avionics.yaml']
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory('forrocket_ros')) / 'config'
@@ -63,8 +77,11 @@ class Child:
 
     def __init__(self, name, cmd, env, echo):
         self.name = name
+        # its own session: a Ctrl-C in the terminal reaches only the demo, which stops the
+        # children in order (and does not mistake their exit for a crash)
         self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1)
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                     start_new_session=True)
         self.lines = []
         self._echo = echo
         self._thread = threading.Thread(target=self._read, daemon=True)
@@ -75,9 +92,10 @@ class Child:
             line = line.rstrip('\n')
             self.lines.append(line)
             if self._echo(line):
-                print(f'   [{self.name}] {_strip_log_prefix(line)}', flush=True)
+                print(f'   [{self.name}] {_strip_log_prefix(line)[:300]}', flush=True)
 
     def stop(self, timeout=10.0):
+        """Send SIGINT, wait (kill after ``timeout`` [s]); return the exit code."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
@@ -112,39 +130,139 @@ def _format_event(e):
     return f'>> {t_text}  {name}{detail}  {where}{extra}'
 
 
+def _avionics_settings(params):
+    """Return the avionics' canopy names and main altitude [m] (its parameter file or defaults)."""
+    from forrocket_ros.avionics.detector import AvionicsConfig
+    d = AvionicsConfig()
+    out = {'drogue_canopy': d.drogue_canopy, 'main_canopy': d.main_canopy,
+           'main_altitude': d.main_altitude}
+    if params is not None:
+        import yaml
+        data = yaml.safe_load(Path(params).read_text(encoding='utf-8')) or {}
+        given = (data.get('avionics') or {}).get('ros__parameters') or {}
+        out.update({k: given[k] for k in out if k in given})
+    return out
+
+
+def expected_deployments(config, avionics):
+    """
+    Return {canopy: what the avionics should do} for the canopies it commands.
+
+    ``config``: the SimConfig flown; ``avionics``: :func:`_avionics_settings`. Only canopies
+    the configuration carries are expected ('apogee' for the drogue, 'main' for the main);
+    a canopy that also has its own trigger is still expected to be deployed by then.
+    """
+    names = {c.name for c in config.recovery.canopies}
+    out = {}
+    if avionics['drogue_canopy'] in names:
+        out[avionics['drogue_canopy']] = 'apogee'
+    if avionics['main_canopy'] in names:
+        out[avionics['main_canopy']] = 'main'
+    return out
+
+
+def check_outcome(seen, expected, main_altitude, main_tolerance, apogee_tolerance,
+                  avionics_status=''):
+    """
+    Check the events ``seen`` (event JSON dicts) against the expected deployments.
+
+    ``expected``: :func:`expected_deployments`; ``main_altitude`` [m above the pad] with
+    ``main_tolerance`` [m]; the drogue no earlier than the apogee and at most
+    ``apogee_tolerance`` [s] after it. Deployments not reached (the flight ended first) are
+    not faults; a missing one after the landing is. Return the list of problems ('' = none).
+    """
+    problems = []
+    if avionics_status.startswith('disarmed'):
+        problems.append(f'the avionics {avionics_status}')
+    first = {}
+    for e in seen:
+        key = (e.get('event'), e.get('detail') if e.get('event') == 'deploy' else '')
+        first.setdefault(key, e)
+    apogee = first.get(('apogee', ''))
+    landed = ('landing', '') in first
+    for canopy, when in expected.items():
+        d = first.get(('deploy', canopy))
+        if d is None:
+            if landed and (when == 'main' or apogee is not None):
+                problems.append(f'{canopy!r} was never deployed')
+            continue
+        t, agl = d.get('t'), d.get('height_agl')
+        if when == 'apogee':
+            if apogee is None:
+                problems.append(f'{canopy!r} deployed at t = {t:.2f} s, before any apogee')
+            elif not 0.0 <= t - apogee['t'] <= apogee_tolerance:
+                problems.append(f'{canopy!r} deployed at t = {t:.2f} s, {t - apogee["t"]:+.2f} s '
+                                f'from the apogee (expected 0 .. {apogee_tolerance:g} s after)')
+        elif not abs(agl - main_altitude) <= main_tolerance:
+            problems.append(f'{canopy!r} deployed {agl:.1f} m above the pad, expected '
+                            f'{main_altitude:g} +- {main_tolerance:g} m')
+    return problems
+
+
+def _ready_to_launch(avionics_status, sim_clock, launch_delay):
+    return avionics_status == 'ready' and sim_clock is not None and sim_clock >= launch_delay
+
+
 def run(args):
     """Run the demo; return the exit code."""
+    from forrocket_ros.config.loader import load_config
+    from forrocket_ros.errors import ConfigError
+    from forrocket_ros.ros.main import stop_on_signals
+
+    tmp = tempfile.TemporaryDirectory(prefix='forrocket_demo_')
+    try:
+        rocket = Path(args.config) if args.config else _bundled_command_only(tmp.name)
+        config = load_config(str(rocket))
+        params = _avionics_params()
+        avionics = _avionics_settings(params)
+    except (ConfigError, OSError, ValueError) as exc:
+        print(f'demo: configuration error: {str(exc)[:500]}', file=sys.stderr)
+        tmp.cleanup()
+        return 2
+    stop = stop_on_signals()
+    try:
+        return _run(args, rocket, config, params, avionics, stop)
+    finally:
+        tmp.cleanup()
+
+
+def _run(args, rocket, config, params, avionics, stop):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
+    from std_srvs.srv import Trigger
 
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('PYTHONUNBUFFERED', '1')
     repo = str(Path(__file__).resolve().parent.parent)
     env['PYTHONPATH'] = os.pathsep.join(p for p in (repo, env.get('PYTHONPATH', '')) if p)
-    tmp = tempfile.TemporaryDirectory(prefix='forrocket_demo_')
-    rocket = Path(args.config) if args.config else _bundled_command_only(tmp.name)
-
+    expected = expected_deployments(config, avionics)
+    commanded = {c.name for c in config.recovery.canopies if not c.triggers}
+    missing = [n for n in (avionics['drogue_canopy'], avionics['main_canopy'])
+               if n and n not in expected]
     sim_cmd = [sys.executable, '-m', 'forrocket_ros.ros.node', '--ros-args',
                '-p', f'config:={rocket}', '-p', 'mode:=realtime',
-               '-p', f'real_time_factor:={args.rtf}', '-p', f'launch_delay:={args.launch_delay}',
+               '-p', f'real_time_factor:={args.rtf}', '-p', 'launch_delay:=-1.0',
                '-p', f'seed:={args.seed}', '-p', 'diagnostics_rate:=2.0']
     avionics_cmd = [sys.executable, '-m', 'forrocket_ros.ros.avionics', '--ros-args']
-    params = _avionics_params()
     if params is not None:
         avionics_cmd += ['--params-file', str(params)]
 
     def notable(line):
         return '[WARN]' in line or '[ERROR]' in line or 'commanding' in line \
-            or 'Traceback' in line or 'error' in line.lower()
+            or 'Traceback' in line or 'error' in line.lower() or 'ready' in line
 
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('forrocket_demo')
     latest = {}
+    timing = {}
     seen = []
-    landed = threading.Event()
+    state = {'avionics': '', 'clock': None, 'ended': None}
+    tty = sys.stdout.isatty()
 
     def on_event(msg):
         try:
@@ -153,73 +271,151 @@ def run(args):
             return
         seen.append(e)
         print('\n' + _format_event(e) if tty else _format_event(e), flush=True)
-        if e.get('event') == 'landing':
-            landed.set()
+        if e.get('event') in ('landing', 'end') and state['ended'] is None:
+            state['ended'] = e
 
     def on_diag(msg):
         for st in msg.status:
             if st.name == STATUS:
                 latest.update({kv.key: kv.value for kv in st.values})
+            elif st.name == 'sim: real-time':
+                timing.update({kv.key: kv.value for kv in st.values})
 
-    tty = sys.stdout.isatty()
-    events_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    node.create_subscription(String, 'events', on_event, events_qos)
+    def on_status(msg):
+        if msg.data != state['avionics']:
+            state['avionics'] = msg.data
+
+    def on_clock(msg):
+        state['clock'] = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(String, 'events', on_event, latched)
+    node.create_subscription(String, 'avionics/status', on_status, latched)
     node.create_subscription(DiagnosticArray, 'diagnostics', on_diag, 10)
-    print(f'forrocket_ros demo: {rocket.name}, real time x{args.rtf:g}, launch in '
-          f'{args.launch_delay:g} s; the avionics node deploys the parachutes from the '
-          'barometer. Ctrl-C to stop.', flush=True)
-    children = [Child('sim', sim_cmd, env, notable), Child('avionics', avionics_cmd, env,
-                                                           notable)]
+    node.create_subscription(Clock, '/clock', on_clock, QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    launch = node.create_client(Trigger, '/sim/launch')
+    print(f'forrocket_ros demo: {rocket.name}, real time x{args.rtf:g}, launch '
+          f'{args.launch_delay:g} s after the avionics is ready; the avionics node deploys '
+          'the parachutes from the barometer. Ctrl-C to stop.', flush=True)
+    for name in missing:
+        print(f'note: {rocket.name} has no canopy {name!r}: the avionics\' command for it '
+              f'will be refused (canopies: {", ".join(sorted(expected) or ["none"])})',
+              flush=True)
+    for name in sorted(commanded - set(expected)):
+        print(f'note: canopy {name!r} deploys only on command and the avionics never commands '
+              'it', flush=True)
+    children = [Child('sim', sim_cmd, env, notable),
+                Child('avionics', avionics_cmd, env, notable)]
     code = 1
-    deadline = time.monotonic() + args.timeout
+    problems = []
+    t_start = time.monotonic()
+    deadline = t_start + args.timeout
+    ready_deadline = t_start + args.ready_timeout
     next_status = time.monotonic()
+    launch_future = None
+    launched = False
+    rtf_low = []          # achieved real-time factors below 90 % of the request (in flight)
+    warned_rtf = False
     try:
-        while time.monotonic() < deadline:
+        while not stop.is_set():
+            now = time.monotonic()
+            if now >= deadline:
+                print(f'\nno landing within {args.timeout:g} s', file=sys.stderr)
+                break
             rclpy.spin_once(node, timeout_sec=0.1)
             dead = [c for c in children if c.proc.poll() is not None]
             if dead:
                 c = dead[0]
                 print(f'\n{c.name} exited early ({c.proc.returncode}):\n' +
-                      '\n'.join(c.lines[-20:]), file=sys.stderr)
+                      '\n'.join(line[:300] for line in c.lines[-20:]), file=sys.stderr)
                 break
-            if time.monotonic() >= next_status and latest:
-                next_status = time.monotonic() + args.status_period
-                line = _status_line(latest)
+            if not launched:
+                if launch_future is None and _ready_to_launch(state['avionics'], state['clock'],
+                                                               args.launch_delay) \
+                        and launch.service_is_ready():
+                    launch_future = launch.call_async(Trigger.Request())
+                elif launch_future is not None and launch_future.done():
+                    result = launch_future.result()
+                    if result is None or not result.success:
+                        print(f'\nlaunch refused: {getattr(result, "message", "no answer")}',
+                              file=sys.stderr)
+                        break
+                    launched = True
+                elif launch_future is None and now >= ready_deadline:
+                    print(f'\nnot launched: the avionics is not ready after '
+                          f'{args.ready_timeout:g} s (status {state["avionics"] or "none"!r}, '
+                          f'sim clock {state["clock"]})', file=sys.stderr)
+                    break
+            if now >= next_status and latest:
+                next_status = now + args.status_period
+                achieved = _float(timing.get('real_time_factor_achieved'))
+                behind = launched and achieved is not None and achieved < 0.9 * args.rtf
+                if behind:
+                    rtf_low.append(achieved)
+                    if not warned_rtf and len(rtf_low) >= 2:
+                        warned_rtf = True
+                        print(f'\nwarning: this machine keeps only x{achieved:.2f} of the '
+                              f'requested real-time factor x{args.rtf:g}', flush=True)
+                line = _status_line(latest, achieved if behind else None, args.rtf)
                 print('\r' + line if tty else line, end='' if tty else '\n', flush=True)
-            if landed.is_set():
+            if state['ended'] is not None:
                 t_end = time.monotonic() + 0.5
                 while time.monotonic() < t_end:
                     rclpy.spin_once(node, timeout_sec=0.05)
-                code = 0
+                problems = check_outcome(seen, expected, float(avionics['main_altitude']),
+                                         args.main_tolerance, args.apogee_tolerance,
+                                         state['avionics'])
+                code = 1 if problems else 0
                 break
         else:
-            print(f'\nno landing within {args.timeout:g} s', file=sys.stderr)
-    except KeyboardInterrupt:
-        code = 130
+            print('\nstopped by a signal', flush=True)
+            code = 0
     finally:
         for c in reversed(children):
             rc = c.stop()
-            if code == 0 and rc != 0:
+            if state['ended'] is not None and code == 0 and rc != 0:
                 print(f'{c.name} exited with {rc}', file=sys.stderr)
                 code = 1
         node.destroy_node()
         rclpy.try_shutdown()
-        tmp.cleanup()
-    if code == 0:
+    if state['ended'] is not None:
         _summary(seen)
+        if state['ended'].get('event') == 'end':
+            print(f"  the flight ended at the end-time cap, t = {state['ended'].get('t', 0):.2f}"
+                  ' s, before the landing')
+        if rtf_low:
+            print(f'  real-time factor: x{min(rtf_low):.2f} at worst of the requested '
+                  f'x{args.rtf:g}')
+        for p in problems:
+            print(f'outcome check FAILED: {p}', file=sys.stderr)
+        if not problems:
+            what = ', '.join(f'{k} at {v}' for k, v in expected.items())
+            print(f'  outcome check passed ({what or "no canopy the avionics commands"})')
     return code
 
 
-def _status_line(v):
+def _float(text):
+    try:
+        x = float(text)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _status_line(v, achieved=None, requested=None):
     def num(key, fmt):
         try:
             return fmt % float(v[key])
         except (KeyError, ValueError):
             return '?'
-    return (f"t {num('flight_time', '%7.1f')} s  {v.get('phase', '?'):8s} "
+    line = (f"t {num('flight_time', '%7.1f')} s  {v.get('phase', '?'):8s} "
             f"height {num('height_agl', '%7.1f')} m  speed {num('speed', '%6.1f')} m/s  "
             f"Mach {num('mach', '%4.2f')}")
+    if achieved is not None:
+        line += f'  real time x{achieved:.2f} of x{requested:g}'
+    return line
 
 
 def _summary(seen):
@@ -248,7 +444,8 @@ def main(argv=None):
     parser.add_argument('--rtf', type=float, default=1.0,
                         help='real-time factor (simulation s per wall s), default 1')
     parser.add_argument('--launch-delay', type=float, default=3.0,
-                        help='ignition this long after the start [s], default 3')
+                        help='ignition no earlier than this simulation time and only once the '
+                             'avionics is ready [s], default 3')
     parser.add_argument('--config', default='',
                         help='rocket file (default: the bundled rocket, chutes on command)')
     parser.add_argument('--seed', type=int, default=0, help='sensor noise seed')
@@ -256,6 +453,15 @@ def main(argv=None):
                         help='give up after this many wall seconds, default 1200')
     parser.add_argument('--status-period', type=float, default=0.5,
                         help='status line period [wall s], default 0.5')
+    parser.add_argument('--ready-timeout', type=float, default=60.0,
+                        help='give up when the avionics is not ready after this many wall '
+                             'seconds, default 60')
+    parser.add_argument('--main-tolerance', type=float, default=50.0,
+                        help="outcome check: the main within this of the avionics' "
+                             'main_altitude [m], default 50')
+    parser.add_argument('--apogee-tolerance', type=float, default=3.0,
+                        help='outcome check: the drogue at most this long after the apogee '
+                             '[s of simulation], default 3')
     args = parser.parse_args(argv)
     if not 0.01 <= args.rtf <= 100.0:
         parser.error(f'--rtf {args.rtf!r}: expected 0.01 .. 100')

@@ -94,6 +94,7 @@ class SimNode(Node):
         self._stats = LatenessStats()
         self._counts = {'published': 0, 'dropped_nonfinite': 0, 'rejected_commands': 0}
         self._failure = None
+        self._ended = None          # why the flight ended without a landing (end-time cap)
         self._last_summary = None
         self._ground = self._sim.ground_height
         # outputs -> (topic, message), shared with flight_bag; the IMU message is reused at
@@ -184,7 +185,7 @@ class SimNode(Node):
         next_diag = now + diag_period_ns
         while not self._stop.is_set():
             try:
-                if self._failure is None:
+                if self._failure is None and self._ended is None:
                     self._step()
                 else:
                     self._stop.wait(0.1)       # stopped by a model error: wait for ~/reset
@@ -236,6 +237,8 @@ class SimNode(Node):
                 published += 1
             if type(item) is Event:
                 self._log_event(item)
+                if item.name == 'end':
+                    self._end_flight(item)
         self._counts['published'] += published
         if t_now != self._clock_t:    # (a lockstep wait may return without stepping)
             self._clock_t = t_now
@@ -263,6 +266,12 @@ class SimNode(Node):
         self.get_logger().info(
             f'event {event.name}{detail} at t = {event.t:.3f} s, {agl:.1f} m above ground')
 
+    def _end_flight(self, event):
+        """Stop stepping at the end-time cap (the last outputs are those at the cap)."""
+        self._ended = (f'flight ended at the end_time cap, t = {event.t:.3f} s, before the '
+                       'landing; call ~/reset to fly again')
+        self.get_logger().warning(self._ended)
+
     def _publish_diagnostics(self, now):
         with self._lock:
             sim_t = self._sim.t
@@ -281,6 +290,10 @@ class SimNode(Node):
         message = f'{mode}, achieved x{summary.real_time_factor:.2f}'
         if self._failure is not None:
             level, message = ros_msgs.DIAG_ERROR, f'simulation stopped: {self._failure}'
+        elif self._ended is not None:
+            level, message = ros_msgs.DIAG_WARN, self._ended
+            flight_status.level = bytes([ros_msgs.DIAG_WARN])
+            flight_status.message = f'{flight_status.message}: {self._ended}'
         elif realtime and (summary.p99 > LATENESS_WARN or summary.overruns > 0):
             level = ros_msgs.DIAG_WARN
             message += f', p99 lateness {summary.p99 * 1e3:.2f} ms, ' \
@@ -365,6 +378,8 @@ class SimNode(Node):
             with self._lock:
                 self._sim.reset()
                 self._failure = None
+                self._ended = None
+                self._repace = True      # (the clock may have stood still)
                 t = self._sim.t
             response.success = True
             response.message = f'back on the pad at sim time {t:.3f} s'
