@@ -14,6 +14,19 @@ from forrocket_ros.core.tables import Table1D
 from forrocket_ros.errors import ConfigError
 
 _REQUIRED = object()
+MAX_CSV_ROWS = 100_000          # data rows in one CSV table file
+MAX_CSV_BYTES = 16 * 1024 * 1024
+
+
+def _number_hint(v):
+    """Say how to write a number that arrived as text ('' if it is not one)."""
+    if isinstance(v, str):
+        try:
+            float(v)
+        except ValueError:
+            return ''
+        return ' (this is the text ' + repr(v[:40]) + ': write the number without quotes)'
+    return ''
 
 
 def _is_number(v):
@@ -81,7 +94,8 @@ class Section:
         if v is None:
             return None
         if not _is_number(v):
-            raise self.error(k, v, f'expected a number{" in " + unit if unit else ""}')
+            raise self.error(k, v, f'expected a number{" in " + unit if unit else ""}'
+                                   f'{_number_hint(v)}')
         if not math.isfinite(_as_float(v)):
             raise self.error(k, v, 'not a finite number')
         v = float(v)
@@ -130,7 +144,7 @@ class Section:
         for i, x in enumerate(v):
             if not _is_number(x) or not math.isfinite(_as_float(x)):
                 raise ConfigError(self.source, f'{self.key(k)}[{i}]', x,
-                                  'expected a finite number')
+                                  f'expected a finite number{_number_hint(x)}')
             out.append(float(x))
         return tuple(out)
 
@@ -174,6 +188,9 @@ def read_csv(path, source, key, min_columns):
     """
     path = Path(path)
     try:
+        if path.stat().st_size > MAX_CSV_BYTES:
+            raise ConfigError(source, key, str(path), f'{path.stat().st_size} bytes: a table '
+                              f'file may have at most {MAX_CSV_BYTES} bytes')
         raw = path.read_bytes()
     except OSError as exc:
         raise ConfigError(source, key, str(path), f'cannot read: {exc}') from None
@@ -208,6 +225,10 @@ def read_csv(path, source, key, min_columns):
             raise ConfigError(str(path), f'line {lineno}', line,
                               f'expected {min_columns} finite numbers')
         rows.append(row)
+        if len(rows) > MAX_CSV_ROWS:
+            raise ConfigError(str(path), f'line {lineno}', len(rows),
+                              f'more than {MAX_CSV_ROWS} data rows (named by {key} in '
+                              f'{source}): thin the table out')
     if len(rows) < 2:
         raise ConfigError(str(path), key, len(rows),
                           'a table file needs a header row and at least 2 data rows')

@@ -22,13 +22,12 @@ from forrocket_ros.errors import ConfigError
 
 def load_yaml(path):
     """Read the project's YAML file (see README.md, "Rocket configuration") into a SimConfig."""
-    import yaml
+    from forrocket_ros.config.safe_yaml import load_text, MAX_YAML_BYTES
     source = str(path)
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f)
-    except yaml.YAMLError as exc:
-        raise ConfigError(source, '<file>', None, f'not valid YAML: {exc}') from None
+            text = f.read(MAX_YAML_BYTES + 1)    # (a longer file is refused unread)
+        data = load_text(text, source)
     except UnicodeDecodeError as exc:
         raise ConfigError(source, '<file>', None, f'not UTF-8 text: {exc}') from None
     except OSError as exc:

@@ -300,9 +300,9 @@ def _run(args, rocket, config, params, avionics, stop):
           f'{args.launch_delay:g} s after the avionics is ready; the avionics node deploys '
           'the parachutes from the barometer. Ctrl-C to stop.', flush=True)
     for name in missing:
-        print(f'note: {rocket.name} has no canopy {name!r}: the avionics\' command for it '
-              f'will be refused (canopies: {", ".join(sorted(expected) or ["none"])})',
-              flush=True)
+        known = ', '.join(c.name for c in config.recovery.canopies) or 'none'
+        print(f"note: {rocket.name} has no canopy {name!r}: the avionics' command for it "
+              f'will be refused (canopies: {known})', flush=True)
     for name in sorted(commanded - set(expected)):
         print(f'note: canopy {name!r} deploys only on command and the avionics never commands '
               'it', flush=True)
@@ -332,9 +332,8 @@ def _run(args, rocket, config, params, avionics, stop):
                       '\n'.join(line[:300] for line in c.lines[-20:]), file=sys.stderr)
                 break
             if not launched:
-                if launch_future is None and _ready_to_launch(state['avionics'], state['clock'],
-                                                               args.launch_delay) \
-                        and launch.service_is_ready():
+                ready = _ready_to_launch(state['avionics'], state['clock'], args.launch_delay)
+                if launch_future is None and ready and launch.service_is_ready():
                     launch_future = launch.call_async(Trigger.Request())
                 elif launch_future is not None and launch_future.done():
                     result = launch_future.result()
