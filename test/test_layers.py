@@ -16,7 +16,7 @@ PACKAGE = REPO / 'forrocket_ros'
 
 # Lowest first. Each entry: the modules / subpackages of one rank.
 LAYERS = (
-    ('errors', 'constants'),        # domain exceptions, frozen physical constants
+    ('errors', 'constants', 'outputs'),   # domain exceptions, constants, output-path rule
     ('core',),                      # flight physics: frames ... flight, iip, state types
     ('sensors', 'avionics'),        # sensor models; example flight-software logic (independent)
     ('config',),                    # schema dataclasses, validated reading, the readers

@@ -27,6 +27,7 @@ import sys
 from forrocket_ros.config.loader import load_config
 from forrocket_ros.core.flight import Flight
 from forrocket_ros.errors import ConfigError, ForRocketError
+from forrocket_ros.outputs import check_output_path
 
 G0 = 9.80665      # standard gravity, for accelerations in g [m/s^2]
 
@@ -298,7 +299,9 @@ def _parser():
     p.add_argument('--seed', type=int, default=0, help='sensor noise seed for --bag')
     p.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
                    help='bag storage for --bag (default mcap)')
-    p.add_argument('--overwrite', action='store_true', help='replace an existing --bag')
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace existing outputs (--json, --csv, --kml, --bag); without it '
+                        'an existing one is an error')
     return p
 
 
@@ -309,6 +312,11 @@ def main(argv=None):
         config = load_config(args.config, validate_sensors=False)
         if args.end_time is not None and not args.end_time > 0.0:
             raise ConfigError('<command line>', '--end-time', args.end_time, 'must be > 0 s')
+        # every output checked before the flight (exists without --overwrite, bad directory)
+        for option in ('json', 'csv', 'kml', 'bag'):
+            if getattr(args, option):
+                check_output_path(getattr(args, option), f'--{option}', args.overwrite,
+                                  is_directory=option == 'bag')
         result = fly(config, args.interval, args.end_time,
                      trajectory=bool(args.csv or args.kml))
         if args.json:
@@ -327,7 +335,7 @@ def main(argv=None):
         print(f'flight: {exc}', file=sys.stderr)
         return 2
     except (ForRocketError, OSError) as exc:
-        print(f'flight: {exc}', file=sys.stderr)
+        print(f'flight: {str(exc)[:500]}', file=sys.stderr)
         return 1
     if not args.quiet:
         print(format_summary(result.summary))

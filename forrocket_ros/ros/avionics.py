@@ -92,7 +92,8 @@ def _node_class():
             try:
                 canopies = det.update(t, msg.fluid_pressure, msg.variance)
             except Exception as exc:   # noqa: BLE001: a bad reading must not stop us
-                self.get_logger().warning(f'pressure {msg.fluid_pressure!r} ignored: {exc}')
+                self.get_logger().warning(f'pressure {msg.fluid_pressure!r} ignored: '
+                                          f'{str(exc)[:200]}', throttle_duration_sec=1.0)
                 return
             if det.ready and self._status.startswith('waiting'):
                 self._set_status('ready')

@@ -32,6 +32,7 @@ import time
 
 from forrocket_ros.core.state import Event
 from forrocket_ros.errors import ConfigError, ForRocketError
+from forrocket_ros.outputs import check_output_path
 from forrocket_ros.recording.bag_writer import (BagRecorder, check_storage, RecordingError,
                                                 ros_type_name)
 from forrocket_ros.ros import interface, ros_msgs
@@ -148,6 +149,7 @@ def write_flight_bag(config, path, seed, storage='mcap', overwrite=False, *,
     from forrocket_ros.simulation.loop import Simulation
     wall0 = time.perf_counter()
     check_storage(storage, '<flight_bag>', 'storage')
+    check_output_path(path, 'bag', source='<flight_bag>', is_directory=True)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError('<flight_bag>', 'seed', seed, 'expected an integer >= 0')
     if not hasattr(config, 'sensors'):
@@ -240,10 +242,14 @@ def record_publishers(publishers, params, clock):
         return None
     storage = params.get('record_storage', 'mcap')
     check_storage(storage, '<ros parameter>', 'record_storage')
+    check_output_path(path, 'record_path', source='<ros parameter>', is_directory=True)
     try:
         recorder = BagRecorder(path, storage, bool(params.get('record_overwrite', False)))
     except RecordingError as exc:
         raise ConfigError('<ros parameter>', 'record_path', path, str(exc)) from None
+    except OSError as exc:
+        raise ConfigError('<ros parameter>', 'record_path', path,
+                          f'cannot write: {exc.strerror or exc}') from None
     try:
         for key, publisher in list(publishers.items()):
             publishers[key] = RecordingPublisher(publisher, recorder, clock)

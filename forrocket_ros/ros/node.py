@@ -23,7 +23,7 @@ import time
 
 from forrocket_ros.config.loader import load_config
 from forrocket_ros.core.state import Event
-from forrocket_ros.errors import CommandError, ConfigError
+from forrocket_ros.errors import CommandError, ConfigError, cut, shown
 from forrocket_ros.ros import flight_bag, ros_msgs
 from forrocket_ros.ros.interface import KIND_TEXT, MODES, PARAMETERS, RELIABLE_QOS, TOPICS
 from forrocket_ros.ros.main import run_node
@@ -43,6 +43,7 @@ from std_srvs.srv import Trigger
 MAX_CHUNK_SLEEP = 0.05     # [s] longest single sleep, so stop/parameter changes are prompt
 LATENESS_WARN = 1.0e-3     # [s] diagnostics WARN when p99 lateness exceeds this
 MAVLINK_WALL_BUDGET = 0.05   # [s] longest lockstep wait per step (then the lock is released)
+LOG_THROTTLE = 1.0         # [s] shortest interval between two repeated warnings of one kind
 
 
 def _parameter_reason(exc, default, descriptor):
@@ -328,15 +329,18 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ commands
     def _reject(self, command, value, reason):
+        # values echoed from input are cut; a flood of bad commands logs once a second
         self._counts['rejected_commands'] += 1
-        self.get_logger().warning(f'{command} {value!r} rejected: {reason}')
+        self.get_logger().warning(f'{command} {shown(value)} rejected: {cut(reason, 300)} '
+                                  f"({self._counts['rejected_commands']} rejected so far)",
+                                  throttle_duration_sec=LOG_THROTTLE)
 
     def _on_deploy(self, msg):
         canopy = msg.data.strip()
         try:
             with self._lock:
                 self._sim.deploy(canopy)
-            self.get_logger().info(f'deploy {canopy!r} accepted')
+            self.get_logger().info(f'deploy {shown(canopy)} accepted')
         except CommandError as exc:
             self._reject('deploy', canopy, exc.reason)
         except Exception as exc:   # noqa: BLE001: the node never dies on input
