@@ -43,7 +43,8 @@ from std_srvs.srv import Trigger
 MAX_CHUNK_SLEEP = 0.05     # [s] longest single sleep, so stop/parameter changes are prompt
 LATENESS_WARN = 1.0e-3     # [s] diagnostics WARN when p99 lateness exceeds this
 MAVLINK_WALL_BUDGET = 0.05   # [s] longest lockstep wait per step (then the lock is released)
-LOG_THROTTLE = 1.0         # [s] shortest interval between two repeated warnings of one kind
+LOG_THROTTLE = 1.0         # [s] shortest interval between two repeated warnings
+LOG_KINDS = 64             # distinct rejection messages logged unthrottled (first of each)
 
 
 def _parameter_reason(exc, default, descriptor):
@@ -96,6 +97,7 @@ class SimNode(Node):
         self._counts = {'published': 0, 'dropped_nonfinite': 0, 'rejected_commands': 0}
         self._failure = None
         self._ended = None          # why the flight ended without a landing (end-time cap)
+        self._warned_kinds = set()  # rejection messages logged once already
         self._last_summary = None
         self._ground = self._sim.ground_height
         # outputs -> (topic, message), shared with flight_bag; the IMU message is reused at
@@ -329,11 +331,19 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ commands
     def _reject(self, command, value, reason):
-        # values echoed from input are cut; a flood of bad commands logs once a second
+        # values echoed from input are cut; the first of each kind is logged, repeats (and
+        # everything after LOG_KINDS kinds) at most once per LOG_THROTTLE: a flood of bad
+        # commands cannot flood the log
         self._counts['rejected_commands'] += 1
-        self.get_logger().warning(f'{command} {shown(value)} rejected: {cut(reason, 300)} '
-                                  f"({self._counts['rejected_commands']} rejected so far)",
-                                  throttle_duration_sec=LOG_THROTTLE)
+        text = f'{command} {shown(value)} rejected: {cut(reason, 300)}'
+        kinds = self._warned_kinds
+        if text not in kinds and len(kinds) < LOG_KINDS:
+            kinds.add(text)
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().warning(
+                f"{text} ({self._counts['rejected_commands']} commands rejected so far)",
+                throttle_duration_sec=LOG_THROTTLE)
 
     def _on_deploy(self, msg):
         canopy = msg.data.strip()

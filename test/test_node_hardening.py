@@ -1,0 +1,171 @@
+"""
+Hardening of the installed ``sim`` node and the demo on a loaded machine (issue 13).
+
+- ``record_path`` that cannot be created: exit 2 with one line naming it, no traceback;
+- the end-time cap: the node publishes an ``end`` event at the cap, stops stepping (``/clock``
+  stands still) and its diagnostics say why (WARN), until ``~/reset``;
+- a flood of bad commands with a 100 KB canopy name: every line the node logs stays short
+  (< 1000 characters) and the repeats are rate-limited (a handful of lines for 200 commands,
+  against one line per command before);
+- the demo: ``SIGINT``/``SIGTERM`` stop it with exit 0 and no traceback; the ForRocket sample
+  (no canopy the avionics commands, 100 s end-time cap) ends at the cap instead of hanging;
+  and the README's flight beside four busy processes (load > cores) still has its main open
+  within the configured band: the readiness handshake makes the sim wait on the pad for the
+  avionics however slow the machine (before it, the avionics could take its ground reference
+  in flight and fire the main kilometres high). Band: the demo's own outcome check with
+  ``--main-tolerance 30`` (5 confirming samples at 50 Hz and ~25 m/s under the drogue, plus
+  DDS delivery at x8 and the ejection delay, as test_node_demo.py), checked here as well.
+"""
+import math
+import re
+import signal
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+from test_node_common import (assert_stops_cleanly, diagnostics_values, events, Listener, REPO,
+                              SimProcess, small_rocket_yaml)
+import yaml
+
+pytestmark = pytest.mark.e2e
+
+EVENTS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SAMPLE = REPO / 'test' / 'data' / 'forrocket-sample' / 'sample_config_solver.json'
+
+
+def test_unwritable_record_path_is_exit_2_one_line(sim_install, ros_env, tmp_path):
+    (tmp_path / 'a_file').write_text('x')
+    for bad in (tmp_path / 'a_file' / 'bag', '/proc/forrocket_no/bag'):
+        sim = SimProcess(sim_install, ros_env, params={'record_path': str(bad)})
+        rc = sim.proc.wait(timeout=60)
+        sim._reader.join(timeout=5)
+        lines = [ln for ln in sim.lines if ln.strip()]
+        assert rc == 2, sim.output
+        assert 'Traceback' not in sim.output
+        errors = [ln for ln in lines if 'record_path' in ln]
+        assert len(errors) == 1 and str(bad) in errors[0], sim.output
+
+
+def test_end_time_cap_ends_the_flight_in_the_node(sim_install, ros_env, tmp_path):
+    rocket = small_rocket_yaml(tmp_path)                   # apogee ~15 s: capped on the way
+    data = yaml.safe_load(rocket.read_text())
+    data.setdefault('solver', {})['end_time'] = 6.0
+    rocket.write_text(yaml.safe_dump(data))
+    listener = Listener('end_cap_listener')
+    listener.subscribe(String, 'events', EVENTS_QOS)
+    listener.subscribe(DiagnosticArray, 'diagnostics', 100)
+    listener.subscribe(Clock, '/clock', QoSProfile(depth=10,
+                                                   reliability=ReliabilityPolicy.BEST_EFFORT))
+    sim = SimProcess(sim_install, ros_env, params={
+        'config': str(rocket), 'mode': 'realtime', 'real_time_factor': 4.0,
+        'launch_delay': 0.5, 'diagnostics_rate': 4.0})
+    try:
+        end = listener.wait_for('events', lambda m: '"event": "end"' in m.data, timeout=60)
+        assert end is not None, sim.output
+        record = [e for e in events(listener) if e['event'] == 'end'][0]
+        assert record['detail'] == 'end_time cap'
+        assert sim.wait_for_line('end_time cap', timeout=10)
+        since = time.monotonic() + 0.5
+        diag = listener.wait_for('diagnostics', since=since, timeout=10)
+        status = [s for s in diag.status if s.name == 'sim: real-time'][0]
+        assert status.level == bytes([1]) and 'end_time cap' in status.message, status
+        flight = [s for s in diag.status if s.name == 'sim: flight'][0]
+        assert 'end_time cap' in flight.message
+        # the clock stands still at the cap (nothing is stepped or published)
+        clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in listener.messages('/clock')]
+        assert clocks and clocks[-1] == pytest.approx(6.0, abs=0.002)   # (cap: flight time)
+        time.sleep(1.0)
+        later = listener.messages('/clock', since=time.monotonic() - 0.5)
+        assert not later
+        values = diagnostics_values(diag, 'sim: real-time')
+        assert float(values['flight_time']) == pytest.approx(6.0, abs=0.01)
+        assert listener.call_trigger('/sim/reset').success
+        assert listener.wait_for('/clock', since=time.monotonic(), timeout=10) is not None
+        assert_stops_cleanly(sim)
+    finally:
+        if sim.alive():
+            sim.proc.kill()
+        listener.close()
+
+
+def test_command_flood_is_cut_and_rate_limited(sim_install, ros_env):
+    listener = Listener('flood_listener')
+    sim = SimProcess(sim_install, ros_env, params={'mode': 'realtime'})
+    try:
+        assert sim.wait_for_line('waiting on the pad', timeout=60), sim.output
+        pub = listener.publisher(String, 'cmd/deploy', QoSProfile(
+            depth=500, reliability=ReliabilityPolicy.RELIABLE))
+        assert listener.wait_for_subscriber(pub)
+        name = 'z' * 100_000
+        for _ in range(200):
+            pub.publish(String(data=name))
+        assert sim.wait_for_line('100000 characters', timeout=20), sim.output[-2000:]
+        time.sleep(2.0)
+        rejected = [ln for ln in sim.lines if 'rejected' in ln]
+        assert 1 <= len(rejected) <= 6, len(rejected)
+        assert max(len(ln) for ln in sim.lines) < 1000
+        assert sim.alive()
+        assert_stops_cleanly(sim)
+    finally:
+        if sim.alive():
+            sim.proc.kill()
+        listener.close()
+
+
+# ------------------------------------------------------------------------------------ demo
+def demo(*args, **kw):
+    return subprocess.Popen([sys.executable, '-m', 'forrocket_ros.ros.demo', *args], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_demo_stops_cleanly_on_a_signal(tmp_path, sig):
+    proc = demo('--rtf', '2', '--config', str(small_rocket_yaml(tmp_path)), '--timeout', '120')
+    lines = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 90:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if '>>' in line and 'ignition' in line:
+            break
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=30)
+    text = ''.join(lines) + out
+    assert proc.returncode == 0, text
+    assert 'Traceback' not in text and 'stopped by a signal' in text, text
+
+
+def test_demo_ends_at_the_cap_of_the_forrocket_sample():
+    proc = demo('--rtf', '25', '--config', str(SAMPLE), '--launch-delay', '0.5',
+                '--timeout', '150', '--status-period', '2')
+    out, _ = proc.communicate(timeout=200)
+    assert proc.returncode == 0, out
+    assert "has no canopy 'drogue'" in out and "has no canopy 'main'" in out, out
+    assert re.search(r'>> +[\d.]+ s  end end_time cap', out), out
+    assert 'ended at the end-time cap, t = 100.00 s' in out, out
+    assert 'Traceback' not in out
+
+
+def test_demo_on_a_loaded_machine_opens_the_main_in_its_band(tmp_path):
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(4)]
+    try:
+        rocket = small_rocket_yaml(tmp_path, thrust_scale=0.35)
+        proc = demo('--rtf', '8', '--launch-delay', '1', '--config', str(rocket),
+                    '--timeout', '150', '--status-period', '1', '--main-tolerance', '30')
+        out, _ = proc.communicate(timeout=220)
+    finally:
+        for b in busy:
+            b.kill()
+            b.wait()
+    assert proc.returncode == 0, out
+    assert 'outcome check passed' in out and "[avionics] ready" in out, out
+    main = re.search(r'main deployed at [\d.]+ s, ([\d.]+) m above ground', out)
+    assert main and math.isclose(float(main.group(1)), 300.0, abs_tol=30.0), out
+    # the avionics was ready before the ignition: its ready line comes before the event
+    assert out.index('[avionics] ready') < out.index('ignition'), out
