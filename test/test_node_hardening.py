@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 
+from conftest import copy_sample
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -141,14 +142,21 @@ def test_demo_stops_cleanly_on_a_signal(tmp_path, sig):
     assert 'Traceback' not in text and 'stopped by a signal' in text, text
 
 
-def test_demo_ends_at_the_cap_of_the_forrocket_sample():
-    proc = demo('--rtf', '25', '--config', str(SAMPLE), '--launch-delay', '0.5',
-                '--timeout', '150', '--status-period', '2')
+def test_demo_ends_at_the_cap_of_the_forrocket_sample(tmp_path):
+    # the sample with its Flight End Time at 12 s instead of 100 s (the same path, shorter)
+    folder = copy_sample(tmp_path)
+    sequence = folder / 'sample_sequence_of_event.json'
+    text = sequence.read_text()
+    assert '"Flight End Time [s]": 100.0' in text
+    sequence.write_text(text.replace('"Flight End Time [s]": 100.0',
+                                     '"Flight End Time [s]": 12.0'))
+    proc = demo('--rtf', '4', '--config', str(folder / 'sample_config_solver.json'),
+                '--launch-delay', '0.5', '--timeout', '150', '--status-period', '2')
     out, _ = proc.communicate(timeout=200)
     assert proc.returncode == 0, out
     assert "has no canopy 'drogue'" in out and "has no canopy 'main'" in out, out
     assert re.search(r'>> +[\d.]+ s  end end_time cap', out), out
-    assert 'ended at the end-time cap, t = 100.00 s' in out, out
+    assert 'ended at the end-time cap, t = 12.00 s' in out, out
     assert 'Traceback' not in out
 
 

@@ -274,6 +274,9 @@ class Flight:
         seg = self._segment_at(self.t)
         if seg.mode.kind != 'fixed' or seg.mode.t_ign is not None or self.phase != 'pad':
             raise CommandError('launch', None, f'not on the pad (phase {self.phase!r})')
+        if self.t >= self._end_time - TIME_EPS:
+            raise CommandError('launch', None, f'at t = {self.t:.3f} s, past the end-time cap '
+                               f'(solver.end_time {self._end_time:g} s)')
         self._truncate()
         ev = Event('launch', self.t, self.model.pad_llh[2], 'command')
         self._emit(ev, None)
