@@ -23,7 +23,7 @@ import time
 
 from forrocket_ros.config.loader import load_config
 from forrocket_ros.core.state import Event
-from forrocket_ros.errors import CommandError, ConfigError
+from forrocket_ros.errors import CommandError, ConfigError, cut, shown
 from forrocket_ros.ros import flight_bag, ros_msgs
 from forrocket_ros.ros.interface import KIND_TEXT, MODES, PARAMETERS, RELIABLE_QOS, TOPICS
 from forrocket_ros.ros.main import run_node
@@ -43,6 +43,8 @@ from std_srvs.srv import Trigger
 MAX_CHUNK_SLEEP = 0.05     # [s] longest single sleep, so stop/parameter changes are prompt
 LATENESS_WARN = 1.0e-3     # [s] diagnostics WARN when p99 lateness exceeds this
 MAVLINK_WALL_BUDGET = 0.05   # [s] longest lockstep wait per step (then the lock is released)
+LOG_THROTTLE = 1.0         # [s] shortest interval between two repeated warnings
+LOG_KINDS = 64             # distinct rejection messages logged unthrottled (first of each)
 
 
 def _parameter_reason(exc, default, descriptor):
@@ -94,6 +96,8 @@ class SimNode(Node):
         self._stats = LatenessStats()
         self._counts = {'published': 0, 'dropped_nonfinite': 0, 'rejected_commands': 0}
         self._failure = None
+        self._ended = None          # why the flight ended without a landing (end-time cap)
+        self._warned_kinds = set()  # rejection messages logged once already
         self._last_summary = None
         self._ground = self._sim.ground_height
         # outputs -> (topic, message), shared with flight_bag; the IMU message is reused at
@@ -184,7 +188,7 @@ class SimNode(Node):
         next_diag = now + diag_period_ns
         while not self._stop.is_set():
             try:
-                if self._failure is None:
+                if self._failure is None and self._ended is None:
                     self._step()
                 else:
                     self._stop.wait(0.1)       # stopped by a model error: wait for ~/reset
@@ -236,6 +240,8 @@ class SimNode(Node):
                 published += 1
             if type(item) is Event:
                 self._log_event(item)
+                if item.name == 'end':
+                    self._end_flight(item)
         self._counts['published'] += published
         if t_now != self._clock_t:    # (a lockstep wait may return without stepping)
             self._clock_t = t_now
@@ -263,6 +269,12 @@ class SimNode(Node):
         self.get_logger().info(
             f'event {event.name}{detail} at t = {event.t:.3f} s, {agl:.1f} m above ground')
 
+    def _end_flight(self, event):
+        """Stop stepping at the end-time cap (the last outputs are those at the cap)."""
+        self._ended = (f'flight ended at the end_time cap, t = {event.t:.3f} s, before the '
+                       'landing; call ~/reset to fly again')
+        self.get_logger().warning(self._ended)
+
     def _publish_diagnostics(self, now):
         with self._lock:
             sim_t = self._sim.t
@@ -281,6 +293,10 @@ class SimNode(Node):
         message = f'{mode}, achieved x{summary.real_time_factor:.2f}'
         if self._failure is not None:
             level, message = ros_msgs.DIAG_ERROR, f'simulation stopped: {self._failure}'
+        elif self._ended is not None:
+            level, message = ros_msgs.DIAG_WARN, self._ended
+            flight_status.level = bytes([ros_msgs.DIAG_WARN])
+            flight_status.message = f'{flight_status.message}: {self._ended}'
         elif realtime and (summary.p99 > LATENESS_WARN or summary.overruns > 0):
             level = ros_msgs.DIAG_WARN
             message += f', p99 lateness {summary.p99 * 1e3:.2f} ms, ' \
@@ -315,15 +331,26 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ commands
     def _reject(self, command, value, reason):
+        # values echoed from input are cut; the first of each kind is logged, repeats (and
+        # everything after LOG_KINDS kinds) at most once per LOG_THROTTLE: a flood of bad
+        # commands cannot flood the log
         self._counts['rejected_commands'] += 1
-        self.get_logger().warning(f'{command} {value!r} rejected: {reason}')
+        text = f'{command} {shown(value)} rejected: {cut(reason, 300)}'
+        kinds = self._warned_kinds
+        if text not in kinds and len(kinds) < LOG_KINDS:
+            kinds.add(text)
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().warning(
+                f"{text} ({self._counts['rejected_commands']} commands rejected so far)",
+                throttle_duration_sec=LOG_THROTTLE)
 
     def _on_deploy(self, msg):
         canopy = msg.data.strip()
         try:
             with self._lock:
                 self._sim.deploy(canopy)
-            self.get_logger().info(f'deploy {canopy!r} accepted')
+            self.get_logger().info(f'deploy {shown(canopy)} accepted')
         except CommandError as exc:
             self._reject('deploy', canopy, exc.reason)
         except Exception as exc:   # noqa: BLE001: the node never dies on input
@@ -365,6 +392,8 @@ class SimNode(Node):
             with self._lock:
                 self._sim.reset()
                 self._failure = None
+                self._ended = None
+                self._repace = True      # (the clock may have stood still)
                 t = self._sim.t
             response.success = True
             response.message = f'back on the pad at sim time {t:.3f} s'
