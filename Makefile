@@ -6,11 +6,15 @@ PYTHON ?= python3
 VENV ?= .venv
 STAMP := $(VENV)/.installed-$(shell sha1sum requirements.lock | cut -c1-12)
 CHECKOUT := $(VENV)/.checkout-on-path
+# the real ROS 2 Jazzy `ros2` CLI + launch/launch_ros kit, beside the clone as CI lays it out
+SHARED ?= $(CURDIR)/../shared
+ROS2_KIT := $(SHARED)/tools/ros2-cli-kit
+ROS2_CLI := $(VENV)/.ros2-cli
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
 .PHONY: venv demo test bench flight clean
 
-venv: $(CHECKOUT)
+venv: $(CHECKOUT) $(ROS2_CLI)
 
 $(STAMP): requirements.lock
 	rm -f $(VENV)/.installed-*
@@ -24,14 +28,22 @@ $(CHECKOUT): $(STAMP)
 	echo "$(CURDIR)" > "$$($(VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/forrocket_ros-checkout.pth"
 	touch $@
 
+# A ROS install's `ros2` on PATH is used as it is; otherwise the kit goes into the venv (the
+# tests' `ros2 launch/run/topic/param/service` then use .venv/bin/ros2). No kit: nothing.
+$(ROS2_CLI): $(STAMP)
+	@if command -v ros2 >/dev/null 2>&1; then echo "ros2 CLI: $$(command -v ros2)"; \
+	elif [ -x "$(ROS2_KIT)/install.sh" ] || [ -f "$(ROS2_KIT)/install.sh" ]; then \
+	  bash "$(ROS2_KIT)/install.sh" "$(VENV)" && touch $@; \
+	else echo "ros2 CLI: none on PATH and no kit at $(ROS2_KIT) (the ros2 CLI tests skip)"; fi
+
 demo: $(CHECKOUT)
 	$(VENV)/bin/python -m forrocket_ros.ros.demo $(ARGS)
 
 flight: $(CHECKOUT)
 	$(VENV)/bin/python -m forrocket_ros.cli.batch $(ARGS)
 
-test: $(CHECKOUT)
-	$(VENV)/bin/python -m pytest -q test $(ARGS)
+test: venv
+	FORROCKET_SHARED="$(SHARED)" $(VENV)/bin/python -m pytest -q test $(ARGS)
 
 bench: $(CHECKOUT)
 	for b in bench/bench_*.py; do echo "== $$b"; PYTHONPATH=$(CURDIR) $(VENV)/bin/python $$b || exit 1; done

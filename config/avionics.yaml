@@ -1,7 +1,7 @@
 # Parameters of the example `avionics` node (barometer-only apogee detection; see
 # forrocket_ros/avionics.py and docs/NODE.md):
 #   ros2 run forrocket_ros avionics --ros-args --params-file config/avionics.yaml
-avionics:
+/**:                         # any node name and namespace (launch namespace:=, -r __ns:=)
   ros__parameters:
     use_sim_time: true        # log with simulation time (the logic itself uses the stamps)
     drogue_canopy: drogue     # sent on cmd/deploy at apogee

@@ -2,7 +2,7 @@
 # `ros2 param describe /sim <name>`):
 #   ros2 run forrocket_ros sim --ros-args --params-file config/sim.yaml
 # Sensor rates and noise are not here: they belong to the rocket file's `sensors:` section.
-sim:
+/**:                         # any node name and namespace (launch namespace:=, -r __ns:=)
   ros__parameters:
     config: ''                # rocket file (project YAML or ForRocket JSON); '' = bundled
     mode: realtime            # realtime | fast
@@ -15,6 +15,8 @@ sim:
     spin_us: 120              # [us] busy-wait before each deadline (realtime mode)
     max_lag: 0.25             # [s] re-anchor the clock when a step is later than this
     realtime_priority: 0      # SCHED_FIFO priority of the stepping thread (0 = normal)
+    recovery: config          # config (the file's triggers) | command (cmd/deploy only)
+    after_landing: auto       # auto (fast: idle, realtime: continue) | continue | idle | exit
     world_frame: map
     body_frame: base_link
     imu_frame: imu_link

@@ -9,16 +9,41 @@ Start the ``sim`` node (and optionally the example ``avionics`` node) with the b
 Arguments: ``rocket`` (rocket file, '' = bundled), ``mode`` (realtime | fast),
 ``real_time_factor``, ``launch_delay`` [s] (negative = wait for ``/sim/launch``),
 ``mavlink_url`` (MAVLink HIL link, '' = off; docs/MAVLINK.md), ``avionics`` (true |
-false), ``params_file`` / ``avionics_params_file`` (defaults: the installed
-``config/sim.yaml`` and ``config/avionics.yaml``), ``namespace``.
+false), ``recovery`` (auto | config | command: who deploys the parachutes; auto = command
+when ``avionics:=true``, so the avionics node is in charge, else the rocket file's
+triggers), ``after_landing`` (auto | continue | idle | exit: ``exit`` ends the launch after
+the landing), ``params_file`` / ``avionics_params_file`` (defaults: the installed
+``config/sim.yaml`` and ``config/avionics.yaml``, keyed ``/**`` so that they apply in any
+namespace), ``namespace``.
+
+Either node exiting ends the launch (everything is shut down); a node that failed (nonzero
+exit, e.g. the sim's exit code 2 on a bad rocket file) makes ``ros2 launch`` exit nonzero.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, LogInfo, RegisterEventHandler, Shutdown
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.event_handlers import OnProcessExit
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+
+class NodeFailed(RuntimeError):
+    """A node of this launch exited with a nonzero code (``ros2 launch`` then exits 1)."""
+
+
+def _on_node_exit(event, context):
+    """Shut the whole launch down when a node exits; fail it when the node failed."""
+    name, code = event.action.name, event.returncode
+    if context.is_shutdown:        # already stopping (Ctrl-C, or another node's exit)
+        return None
+    if code != 0:
+        # an exception in an event handler is how launch 3.x turns into a nonzero exit code
+        # of `ros2 launch`; it shuts everything down on the way
+        raise NodeFailed(f'{name} exited with code {code}: shutting the launch down')
+    return [LogInfo(msg=f'{name} exited (code 0): shutting the launch down'),
+            Shutdown(reason=f'{name} exited')]
 
 
 def generate_launch_description():
@@ -38,6 +63,13 @@ def generate_launch_description():
                                           "(docs/MAVLINK.md); '' = off"),
         DeclareLaunchArgument('avionics', default_value='false',
                               description='also start the example avionics node'),
+        DeclareLaunchArgument('recovery', default_value='auto',
+                              description='auto | config | command: who deploys the '
+                                          'parachutes (auto: command with avionics:=true, '
+                                          "else the rocket file's triggers)"),
+        DeclareLaunchArgument('after_landing', default_value='auto',
+                              description='auto | continue | idle | exit (exit ends the '
+                                          'launch after the landing)'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of both nodes'),
         DeclareLaunchArgument('params_file',
@@ -48,6 +80,12 @@ def generate_launch_description():
                                   [share, 'config', 'avionics.yaml']),
                               description='parameters of the avionics node'),
     ]
+    # recovery auto: the avionics node is in charge when it runs (canopies on command only)
+    recovery = PythonExpression([
+        "'command' if '", LaunchConfiguration('recovery'), "' == 'auto' and '",
+        LaunchConfiguration('avionics'), "'.lower() in ('true', '1') else ('config' if '",
+        LaunchConfiguration('recovery'), "' == 'auto' else '", LaunchConfiguration('recovery'),
+        "')"])
     sim = Node(
         package='forrocket_ros', executable='sim', name='sim', output='screen',
         namespace=LaunchConfiguration('namespace'),
@@ -62,6 +100,9 @@ def generate_launch_description():
                                                value_type=float),
                 'mavlink_url': ParameterValue(LaunchConfiguration('mavlink_url'),
                                               value_type=str),
+                'recovery': ParameterValue(recovery, value_type=str),
+                'after_landing': ParameterValue(LaunchConfiguration('after_landing'),
+                                                value_type=str),
             },
         ])
     avionics = Node(
@@ -69,4 +110,6 @@ def generate_launch_description():
         namespace=LaunchConfiguration('namespace'),
         parameters=[LaunchConfiguration('avionics_params_file')],
         condition=IfCondition(LaunchConfiguration('avionics')))
-    return LaunchDescription(args + [sim, avionics])
+    stops = [RegisterEventHandler(OnProcessExit(target_action=node, on_exit=_on_node_exit))
+             for node in (sim, avionics)]
+    return LaunchDescription(args + [sim, avionics] + stops)

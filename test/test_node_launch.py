@@ -70,7 +70,7 @@ def _check_value(name, value, descriptor):
 
 def test_sim_params_file_matches_the_declarations():
     data = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
-    params = data['sim']['ros__parameters']
+    params = data['/**']['ros__parameters']
     # the recording parameters (docs/RECORDING.md) are optional in this file
     assert set(params) == set(PARAMETERS) - set(RECORD_PARAMETERS)
     for name, value in params.items():
@@ -88,7 +88,7 @@ def test_sim_params_file_matches_the_declarations():
 
 def test_avionics_params_file_is_a_valid_config():
     data = yaml.safe_load((REPO / 'config' / 'avionics.yaml').read_text())
-    params = dict(data['avionics']['ros__parameters'])
+    params = dict(data['/**']['ros__parameters'])
     assert params.pop('use_sim_time') is True
     names = {f.name for f in dataclasses.fields(AvionicsConfig)}
     assert set(params) == names

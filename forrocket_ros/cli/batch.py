@@ -26,6 +26,7 @@ import sys
 
 from forrocket_ros.config.loader import load_config
 from forrocket_ros.core.flight import Flight
+from forrocket_ros.core.mission_time import fixed, t_plus
 from forrocket_ros.errors import ConfigError, ForRocketError
 
 G0 = 9.80665      # standard gravity, for accelerations in g [m/s^2]
@@ -161,7 +162,20 @@ def summary(config, flight, best, at_event, interval):
                   'reason': 'landing' if la else 'end_time cap'}
     out['events'] = [{'name': e.name, 'time': e.t, 'height': e.height, 'detail': e.detail,
                       'value': None if e.value != e.value else e.value} for e in evs]
+    _add_met(out, ign.t if ign else None)
     return out
+
+
+def _add_met(s, t_ignition):
+    """Give every ``time`` [s, simulation] of summary ``s`` its ``met`` [s since ignition]."""
+    def add(d):
+        if isinstance(d, dict) and isinstance(d.get('time'), (int, float)):
+            d['met'] = None if t_ignition is None else d['time'] - t_ignition
+    for key, value in s.items():
+        if key != 'parachutes' and key != 'events':
+            add(value)
+    for d in s['parachutes'] + s['events']:
+        add(d)
 
 
 def format_summary(s):
@@ -171,44 +185,48 @@ def format_summary(s):
     def line(label, text):
         lines.append(f'  {label:<22}{text}')
 
+    def when(d, digits=2):
+        # mission elapsed time (T+, since ignition); the simulation time if there is none
+        met = d.get('met')
+        return t_plus(met, digits) if met is not None else f"t = {d['time']:.{digits}f} s"
+
     if s['ignition_time'] is not None:
-        line('ignition', f"t = {s['ignition_time']:.3f} s")
+        line('ignition', f"T+0 = simulation time {s['ignition_time']:.3f} s")
     rc = s['rail_clear']
     if rc:
-        line('rail clear', f"t = {rc['time']:.3f} s, {rc['speed']:.1f} m/s")
+        line('rail clear', f"{when(rc, 3)}, {rc['speed']:.1f} m/s")
     bo = s['burnout']
     if bo:
-        line('burnout', f"t = {bo['time']:.3f} s ({bo['cause']}), {bo['height_agl']:.0f} m AGL,"
+        line('burnout', f"{when(bo, 3)} ({bo['cause']}), {fixed(bo['height_agl'], 0)} m AGL,"
              f" {bo['speed']:.1f} m/s")
     mm = s['max_mach']
-    line('max Mach', f"{mm['value']:.3f} at t = {mm['time']:.2f} s")
+    line('max Mach', f"{mm['value']:.3f} at {when(mm)}")
     mq = s['max_dynamic_pressure']
     if mq:
-        line('max dynamic pressure', f"{mq['value'] / 1000.0:.1f} kPa at t = {mq['time']:.2f} s"
-             f" ({mq['height_agl']:.0f} m AGL)")
+        line('max dynamic pressure', f"{mq['value'] / 1000.0:.1f} kPa at {when(mq)}"
+             f" ({fixed(mq['height_agl'], 0)} m AGL)")
     ma = s['max_acceleration']
-    line('max acceleration', f"{ma['value']:.1f} m/s^2 ({ma['value_g']:.1f} g) at t = "
-         f"{ma['time']:.2f} s")
+    line('max acceleration', f"{ma['value']:.1f} m/s^2 ({ma['value_g']:.1f} g) at {when(ma)}")
     ap = s['apogee']
     if ap:
-        text = (f"{ap['height_agl']:.1f} m AGL ({ap['height_ellipsoid']:.1f} m ellipsoid) at "
-                f"t = {ap['time']:.2f} s")
+        text = (f"{fixed(ap['height_agl'], 1)} m AGL ({ap['height_ellipsoid']:.1f} m ellipsoid) "
+                f'at {when(ap)}')
         if 'downrange' in ap:
             text += f", {ap['downrange']:.0f} m downrange"
         line('apogee', text)
     for p in s['parachutes']:
         verb = 'deployed' if p['event'] == 'deploy' else 'open'
-        line(f"{p['canopy']} {verb}", f"t = {p['time']:.2f} s, {p['height_agl']:.0f} m AGL")
+        line(f"{p['canopy']} {verb}", f"{when(p)}, {fixed(p['height_agl'], 0)} m AGL")
     la = s['landing']
     if la:
-        text = f"t = {la['time']:.2f} s, {la['speed']:.1f} m/s"
+        text = f"{when(la)}, {la['speed']:.1f} m/s"
         if 'lat_deg' in la:
             text += (f", lat {la['lat_deg']:.6f} deg, lon {la['lon_deg']:.6f} deg, "
                      f"{la['downrange']:.0f} m from the pad (E {la['east']:.0f} m, "
                      f"N {la['north']:.0f} m)")
         line('landing', text)
     else:
-        line('end', f"t = {s['end']['time']:.2f} s: {s['end']['reason']} reached before "
+        line('end', f"{when(s['end'])}: {s['end']['reason']} reached before "
              'landing (raise it with --end-time)')
     line('integrator steps', str(s['integrator_steps']))
     return '\n'.join(lines)

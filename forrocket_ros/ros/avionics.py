@@ -11,6 +11,7 @@ docstring says how it works).
 from dataclasses import fields
 
 from forrocket_ros.avionics.detector import ApogeeDetector, AvionicsConfig
+from forrocket_ros.core.mission_time import fixed, t_plus
 
 
 # ====================================================================== the ROS node
@@ -64,7 +65,10 @@ def _node_class():
                 elif isinstance(default, int):
                     d.integer_range = [IntegerRange(from_value=1, to_value=100000, step=1)]
                 values[f.name] = self.declare_parameter(f.name, default, d).value
+            from forrocket_ros.ros.main import warn_unknown_overrides
+            warn_unknown_overrides(self)
             self.detector = ApogeeDetector(AvionicsConfig(**values))
+            self._ignition_stamp = None    # sim clock of T+0 (the sim's ignition event) [s]
             self.pub = self.create_publisher(String, 'cmd/deploy', reliable)
             self.create_subscription(FluidPressure, 'baro/pressure', self.on_pressure,
                                      qos_profile_sensor_data)
@@ -84,20 +88,30 @@ def _node_class():
                 return
             if det.state != self._last_state:
                 self.get_logger().info(
-                    f'{self._last_state} -> {det.state} at t = {t:.2f} s, '
-                    f'{det.height:.1f} m, {det.vertical_speed:.1f} m/s (baro)')
+                    f'{self._last_state} -> {det.state} at {self._when(t)}, '
+                    f'{fixed(det.height, 1)} m, {fixed(det.vertical_speed, 1)} m/s (baro)')
                 self._last_state = det.state
             for name in canopies:
-                self.get_logger().info(f'commanding {name!r} at t = {t:.2f} s, '
-                                       f'{det.height:.1f} m above the pad (baro)')
+                self.get_logger().info(f'commanding {name!r} at {self._when(t)}, '
+                                       f'{fixed(det.height, 1)} m above the pad (baro)')
                 self.pub.publish(String(data=name))
+
+        def _when(self, stamp):
+            """Say when: T+ since the sim's ignition event, else the sim clock [s]."""
+            if self._ignition_stamp is None:
+                return f'sim time {stamp:.2f} s'
+            return t_plus(stamp - self._ignition_stamp, 2)
 
         def on_event(self, msg):
             try:
                 record = json.loads(msg.data)
             except ValueError:
                 return
+            if record.get('event') == 'ignition' and self._ignition_stamp is None \
+                    and isinstance(record.get('stamp'), (int, float)):
+                self._ignition_stamp = float(record['stamp'])
             if record.get('event') == 'reset':
+                self._ignition_stamp = None
                 self.detector.reset()
                 self._last_state = self.detector.state
                 self.get_logger().info('simulation reset: back on the pad, re-armed')

@@ -107,9 +107,17 @@ def _format_event(e):
         unit = {'rail_clear': 'm/s', 'burnout': 'm/s', 'landing': 'm/s', 'max_q': 'Pa',
                 'apogee': 'm above ground', 'throttle': ''}.get(name, '')
         extra = f'  ({value:.1f} {unit})'.rstrip()
+    return f'>> {_met_text(e):>11}  {name}{detail}  {where}{extra}'
+
+
+def _met_text(e, digits=3):
+    """T+ of an event record (its ``met``, s since ignition), or its flight time before."""
+    from forrocket_ros.core.mission_time import t_plus
+    met = e.get('met')
+    if isinstance(met, (int, float)):
+        return t_plus(met, digits)
     t = e.get('t')
-    t_text = f'{t:8.3f} s' if isinstance(t, (int, float)) else ''
-    return f'>> {t_text}  {name}{detail}  {where}{extra}'
+    return f't {t:.{digits}f} s' if isinstance(t, (int, float)) else ''
 
 
 def run(args):
@@ -217,7 +225,12 @@ def _status_line(v):
             return fmt % float(v[key])
         except (KeyError, ValueError):
             return '?'
-    return (f"t {num('flight_time', '%7.1f')} s  {v.get('phase', '?'):8s} "
+    from forrocket_ros.core.mission_time import t_plus
+    try:
+        met = t_plus(float(v['met']), 1)
+    except (KeyError, ValueError):
+        met = 'T+?'
+    return (f"{met:>10}  {v.get('phase', '?'):8s} "
             f"height {num('height_agl', '%7.1f')} m  speed {num('speed', '%6.1f')} m/s  "
             f"Mach {num('mach', '%4.2f')}")
 
@@ -232,12 +245,12 @@ def _summary(seen):
     print('\nflight summary:')
     if apogee:
         print(f"  apogee {apogee.get('value', float('nan')):.1f} m above ground "
-              f"at {apogee.get('t', float('nan')):.2f} s")
+              f'at {_met_text(apogee, 2)}')
     for d in deploys:
-        print(f"  {d.get('detail')} deployed at {d.get('t', float('nan')):.2f} s, "
+        print(f"  {d.get('detail')} deployed at {_met_text(d, 2)}, "
               f"{d.get('height_agl', float('nan')):.1f} m above ground")
     if landing:
-        print(f"  landed at {landing.get('t', float('nan')):.2f} s, "
+        print(f'  landed at {_met_text(landing, 2)}, '
               f"{landing.get('value', float('nan')):.1f} m/s")
 
 

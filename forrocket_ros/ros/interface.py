@@ -15,6 +15,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.qos import qos_profile_sensor_data
 
 MODES = ('realtime', 'fast')
+AFTER_LANDING = ('auto', 'continue', 'idle', 'exit')
 CLOCK_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE)
@@ -81,6 +82,15 @@ PARAMETERS = {
         'realtime mode: when a step is later than this [s], re-anchor the clock instead of '
         'catching up in a burst (counted as resyncs)', _D, read_only=True,
         float_range=(0.001, 10.0))),
+    'recovery': ('config', _descriptor(
+        "who deploys the parachutes: 'config' = the rocket file's triggers (apogee, altitude, "
+        "time) and cmd/deploy; 'command' = cmd/deploy only (the avionics node or MAVLink is in "
+        'charge; the launch file sets it with avionics:=true)', _S, read_only=True)),
+    'after_landing': ('auto', _descriptor(
+        "once landed (or at the end_time cap): 'continue' steps on (pad sensors, /clock "
+        "running); 'idle' stops stepping (no CPU, /clock stops, diagnostics go on, ~/reset "
+        "flies again); 'exit' ends the node with exit code 0; 'auto' = idle in fast mode, "
+        'continue in realtime', _S)),
     'world_frame': ('map', _descriptor('pad-centred ENU frame of truth/pose, truth/odom and '
                                        'gnss/vel', _S, read_only=True)),
     'body_frame': ('base_link', _descriptor('body FLU frame at the CG (truth/odom child)', _S,

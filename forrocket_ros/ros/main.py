@@ -32,12 +32,38 @@ def stop_on_signals():
     return stop
 
 
+def warn_unknown_overrides(node):
+    """
+    Warn, by name, about every parameter override (``-p``, params file) the node never declared.
+
+    Call after declaring the parameters. rclpy keeps such overrides silently; a misspelt
+    ``-p mian_altitude:=300`` would otherwise be lost without a word. Returns the names.
+    """
+    import difflib
+    overrides = getattr(node, '_parameter_overrides', {}) or {}
+    declared = set(node._parameters)
+    unknown = sorted(set(overrides) - declared)
+    for name in unknown:
+        close = difflib.get_close_matches(name, sorted(declared), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ''
+        node.get_logger().warning(
+            f"unknown parameter '{name}' ignored{hint}: {node.get_name()} declares no such "
+            "parameter ('ros2 param list' shows them)")
+    return unknown
+
+
 def spin_until_signal(node, stop, period=0.1):
-    """Spin ``node`` in this thread until ``stop`` is set or rclpy shuts down (period [s])."""
+    """
+    Spin ``node`` in this thread until ``stop`` is set or rclpy shuts down (period [s]).
+
+    Also stops when the node sets its ``exit_requested`` event (a ``threading.Event``), if
+    it has one (the sim node's ``after_landing:=exit``).
+    """
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
+    done = getattr(node, 'exit_requested', None) or threading.Event()
     try:
-        while not stop.is_set() and rclpy.ok(context=node.context):
+        while not stop.is_set() and not done.is_set() and rclpy.ok(context=node.context):
             executor.spin_once(timeout_sec=period)
     finally:
         executor.remove_node(node)

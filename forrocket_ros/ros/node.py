@@ -22,11 +22,14 @@ import threading
 import time
 
 from forrocket_ros.config.loader import load_config
+from forrocket_ros.config.variants import with_recovery
+from forrocket_ros.core.mission_time import fixed, t_plus
 from forrocket_ros.core.state import Event
 from forrocket_ros.errors import CommandError, ConfigError
 from forrocket_ros.ros import flight_bag, ros_msgs
-from forrocket_ros.ros.interface import KIND_TEXT, MODES, PARAMETERS, RELIABLE_QOS, TOPICS
-from forrocket_ros.ros.main import run_node
+from forrocket_ros.ros.interface import (AFTER_LANDING, KIND_TEXT, MODES, PARAMETERS,
+                                         RELIABLE_QOS, TOPICS)
+from forrocket_ros.ros.main import run_node, warn_unknown_overrides
 from forrocket_ros.sensors.config import noise_variances
 from forrocket_ros.simulation.loop import Simulation
 from forrocket_ros.simulation.pacing import (LatenessStats, NS_PER_S, Pacer, set_timer_slack,
@@ -67,14 +70,24 @@ class SimNode(Node):
         if p['mode'] not in MODES:
             raise ConfigError('<ros parameter>', 'mode', p['mode'],
                               "expected 'realtime' or 'fast'")
+        if p['after_landing'] not in AFTER_LANDING:
+            raise ConfigError('<ros parameter>', 'after_landing', p['after_landing'],
+                              f'expected one of {", ".join(AFTER_LANDING)}')
+        if p['recovery'] not in ('config', 'command'):
+            raise ConfigError('<ros parameter>', 'recovery', p['recovery'],
+                              "expected 'config' or 'command'")
+        warn_unknown_overrides(self)
         self.p = p
+        self.exit_requested = threading.Event()   # after_landing exit: run_node ends the spin
+        self._landing_noted = False
+        self._idle = False
         mavlink_params = None
         if p['mavlink_url']:      # checked before anything is opened (ConfigError naming it)
             from forrocket_ros.mavlink.bridge import BridgeParams
             mavlink_params = BridgeParams.from_mapping(
                 {k: v for k, v in p.items() if k.startswith('mavlink_') and k != 'mavlink_url'},
                 '<ros parameter>', prefix='mavlink_')
-        self._config = load_config(p['config'] or None)
+        self._config = with_recovery(load_config(p['config'] or None), p['recovery'])
         ignition = p['launch_delay'] if p['launch_delay'] >= 0.0 else None
         self._sim = Simulation(self._config, seed=p['seed'], ignition_time=ignition,
                                truth_rate=p['truth_rate'], iip_rate=p['iip_rate'])
@@ -121,7 +134,10 @@ class SimNode(Node):
         self.get_logger().info(
             f'{self._config.name} from {self._config.source}: mode {self._mode}, '
             f'real_time_factor {self._pacer.real_time_factor:g}, canopies '
-            f'{list(self._sim.canopies)}, ' + (
+            f'{list(self._sim.canopies)} ' + (
+                'on command only (recovery:=command: cmd/deploy is in charge), '
+                if p['recovery'] == 'command' else
+                "on the rocket file's triggers and cmd/deploy, ") + (
                 f'ignition at t = {ignition:g} s' if ignition is not None
                 else 'waiting on the pad for ~/launch')
             + (f", MAVLink HIL on {p['mavlink_url']}" if self._mavlink is not None else ''))
@@ -184,10 +200,10 @@ class SimNode(Node):
         next_diag = now + diag_period_ns
         while not self._stop.is_set():
             try:
-                if self._failure is None:
+                if self._failure is None and not self._idle_after_landing():
                     self._step()
-                else:
-                    self._stop.wait(0.1)       # stopped by a model error: wait for ~/reset
+                else:       # stopped by a model error, or idle after landing: wait for ~/reset
+                    self._stop.wait(0.1)
                 now = time.monotonic_ns()
                 if now >= next_diag:
                     self._publish_diagnostics(now)
@@ -200,6 +216,30 @@ class SimNode(Node):
                 self._failure = f'{type(exc).__name__}: {exc}'
                 self.get_logger().error(f'stepping stopped: {self._failure}; '
                                         'call ~/reset to start again')
+
+    def _idle_after_landing(self):
+        """Return True when the flight is over and ``after_landing`` says not to step on."""
+        sim = self._sim
+        if not (sim.landed or sim.flight.ended):
+            self._idle = False
+            return False
+        policy = self.p['after_landing']
+        if policy == 'auto':
+            policy = 'idle' if self._mode == 'fast' else 'continue'
+        self._idle = policy != 'continue'
+        if self._idle and not self._landing_noted:
+            self._landing_noted = True
+            with self._lock:
+                met = self._translator.mission.met(sim.flight_time)
+            if policy == 'exit':
+                self.get_logger().info(f'flight over at {t_plus(met)}: exiting '
+                                       '(after_landing exit)')
+                self.exit_requested.set()
+            else:
+                self.get_logger().info(
+                    f'flight over at {t_plus(met)}: idle (after_landing {self.p["after_landing"]}'
+                    f', mode {self._mode}); ~/reset flies again, after_landing:=continue steps on')
+        return self._idle
 
     def _step(self):
         with self._lock:
@@ -260,8 +300,10 @@ class SimNode(Node):
     def _log_event(self, event):
         agl = event.height - self._ground
         detail = f' ({event.detail})' if event.detail else ''
+        met = self._translator.mission.met(event.t)
+        when = t_plus(met) if met is not None else f'flight time {event.t:.3f} s'
         self.get_logger().info(
-            f'event {event.name}{detail} at t = {event.t:.3f} s, {agl:.1f} m above ground')
+            f'event {event.name}{detail} at {when}, {fixed(agl, 1)} m above ground')
 
     def _publish_diagnostics(self, now):
         with self._lock:
@@ -279,6 +321,8 @@ class SimNode(Node):
         realtime = mode == 'realtime'
         level = ros_msgs.DIAG_OK
         message = f'{mode}, achieved x{summary.real_time_factor:.2f}'
+        if self._idle:
+            message = f'{mode}, idle after landing (after_landing {self.p["after_landing"]})'
         if self._failure is not None:
             level, message = ros_msgs.DIAG_ERROR, f'simulation stopped: {self._failure}'
         elif realtime and (summary.p99 > LATENESS_WARN or summary.overruns > 0):
@@ -316,7 +360,8 @@ class SimNode(Node):
     # ------------------------------------------------------------------ commands
     def _reject(self, command, value, reason):
         self._counts['rejected_commands'] += 1
-        self.get_logger().warning(f'{command} {value!r} rejected: {reason}')
+        what = command if value is None else f'{command} {value!r}'
+        self.get_logger().warning(f'{what} rejected: {reason}')
 
     def _on_deploy(self, msg):
         canopy = msg.data.strip()
@@ -346,16 +391,17 @@ class SimNode(Node):
         try:
             with self._lock:
                 self._sim.launch()
-                t = self._sim.flight_time
+                t = self._sim.t
             response.success = True
-            response.message = f'ignition at flight time {t:.3f} s'
+            response.message = (f'ignition now: T+0 at sim time {t:.3f} s (events and '
+                                'diagnostics count mission time, met, from here)')
             self.get_logger().info(response.message)
         except CommandError as exc:
-            self._reject('launch', '', exc.reason)
+            self._reject('launch', None, exc.reason)
             response.success = False
-            response.message = str(exc)
+            response.message = f'launch refused: {exc.reason}'
         except Exception as exc:   # noqa: BLE001
-            self._reject('launch', '', f'{type(exc).__name__}: {exc}')
+            self._reject('launch', None, f'{type(exc).__name__}: {exc}')
             response.success = False
             response.message = f'launch failed: {exc}'
         return response
@@ -365,6 +411,7 @@ class SimNode(Node):
             with self._lock:
                 self._sim.reset()
                 self._failure = None
+                self._landing_noted = False
                 t = self._sim.t
             response.success = True
             response.message = f'back on the pad at sim time {t:.3f} s'
@@ -380,6 +427,10 @@ class SimNode(Node):
             if param.name == 'mode' and param.value not in MODES:
                 return SetParametersResult(
                     successful=False, reason=f'mode {param.value!r}: expected one of {MODES}')
+            if param.name == 'after_landing' and param.value not in AFTER_LANDING:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'after_landing {param.value!r}: expected one of {AFTER_LANDING}')
         with self._lock:
             for param in params:
                 if param.name == 'mode':
@@ -393,6 +444,8 @@ class SimNode(Node):
                     self._spin_ns = int(param.value) * 1000
                 if param.name in self.p:
                     self.p[param.name] = param.value
+                if param.name in ('mode', 'after_landing'):
+                    self._landing_noted = False     # re-decided (and said) by the new value
         return SetParametersResult(successful=True)
 
 

@@ -28,6 +28,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from forrocket_ros.constants import OMEGA_E
 from forrocket_ros.core.frames import dcm_to_quat, frd_to_flu, mat_vec, ned_to_enu
+from forrocket_ros.core.mission_time import MissionClock
 from geometry_msgs.msg import PoseStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -343,6 +344,10 @@ def iip_msg(point, stamp, frame_id, ground_height):
     return msg
 
 
+def _nan_if_none(x):
+    return math.nan if x is None else x
+
+
 def _json_number(x):
     return float(x) if isinstance(x, (int, float)) and math.isfinite(x) else None
 
@@ -352,9 +357,10 @@ def event_json(event, stamp, **extra):
     Return one JSON line for a flight event (keys: event, stamp, t, height, detail, value).
 
     ``stamp`` [s] is the simulation clock (the message stamp); ``t`` [s] the flight's own time
-    (since the start of this flight, i.e. since the last reset); ``height`` [m above the
-    ellipsoid]; ``value`` is null where the event has no figure (JSON has no NaN). ``extra``
-    keys are added as given (e.g. ``height_agl``).
+    (since the start of this flight, i.e. since the last reset: not a T+); ``height`` [m above
+    the ellipsoid]; ``value`` is null where the event has no figure (JSON has no NaN).
+    ``extra`` keys are added as given (e.g. ``height_agl``, and ``met``: the mission elapsed
+    time [s since ignition], null before ignition).
     """
     record = {
         'event': event.name,
@@ -462,6 +468,7 @@ class Translator:
         self.params = {name: params[name] for name in TRANSLATOR_PARAMETERS}
         self.dropped = 0
         self.last_iip = None
+        self.mission = MissionClock()     # T+0 = ignition of the current flight
         self._imu_out = Imu() if reuse else None
         self._by_type = {
             ImuSample: self._imu, MagSample: self._mag, BaroSample: self._baro,
@@ -515,21 +522,26 @@ class Translator:
                                       s.ground_height)),)
 
     def _event(self, stamp, event):
-        return (('events', event_msg(event, stamp,
-                                     height_agl=event.height - self.ground_height)),)
+        met = self.mission.observe(event)
+        return (('events', event_msg(event, stamp, height_agl=event.height - self.ground_height,
+                                     met=met)),)
 
     def flight_values(self, truth):
         """
         Return the (key, value) pairs of the 'sim: flight' status for ``truth``.
 
-        phase, flight_time [s], height_agl [m], speed [m/s], vertical_speed [m/s, up],
-        mach, airspeed [m/s], dynamic_pressure [Pa], mass [kg], thrust [N],
+        phase, met [s since ignition; nan before], since_rail_clear [s; nan before],
+        flight_time [s since the start or the last reset, not a T+], height_agl [m], speed
+        [m/s], vertical_speed [m/s, up], mach, airspeed [m/s], dynamic_pressure [Pa], mass [kg],
+        thrust [N],
         latitude_deg, longitude_deg, sound_speed [m/s]; and, when the last impact point
         translated has one, iip_latitude_deg, iip_longitude_deg, iip_time_of_flight [s].
         """
         speed = math.sqrt(sum(x * x for x in truth.vel_enu))
         values = [
-            ('phase', truth.phase), ('flight_time', truth.t),
+            ('phase', truth.phase), ('met', _nan_if_none(self.mission.met(truth.t))),
+            ('since_rail_clear', _nan_if_none(self.mission.since_rail_clear(truth.t))),
+            ('flight_time', truth.t),
             ('height_agl', truth.height - self.ground_height), ('speed', speed),
             ('vertical_speed', truth.vel_enu[2]), ('mach', truth.mach),
             ('airspeed', truth.airspeed), ('dynamic_pressure', truth.dynamic_pressure),
