@@ -19,18 +19,20 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-pymavlink</exec_depend>
+  <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>ament_xmllint</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>
-  <test_depend>python3-pymap3d-pip</test_depend>
-  <test_depend>python3-ambiance-pip</test_depend>
+  <test_depend>python3-pymap3d</test_depend>
+  <!-- ambiance (the tests' atmosphere oracle) has no rosdep key: pip install ambiance==1.3.1
+       (requirements.lock) before running the tests -->
 
   <export>
     <build_type>ament_python</build_type>

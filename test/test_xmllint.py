@@ -27,5 +27,5 @@ def test_package_xml_well_formed_and_format3():
     assert [e.content for e in pkg.exports if e.tagname == 'build_type'] == ['ament_python']
     run_deps = {d.name for d in pkg.exec_depends}
     for dep in ('rclpy', 'sensor_msgs', 'geometry_msgs', 'nav_msgs', 'std_msgs', 'std_srvs',
-                'rosgraph_msgs', 'python3-numpy', 'python3-pymavlink'):
+                'rosgraph_msgs', 'python3-numpy', 'python3-pymavlink-pip'):
         assert dep in run_deps, f'exec_depend {dep} missing'
