@@ -71,3 +71,57 @@ def ros_env(sim_install) -> dict:
 def executable(prefix: Path, name: str) -> Path:
     """Path of an installed executable, where ``ros2 run forrocket_ros NAME`` finds it."""
     return prefix / 'lib' / PACKAGE / name
+
+
+# ---------------------------------------------------------------------- the real ros2 CLI
+# ../shared beside the clone, as CI lays it out (FORROCKET_SHARED overrides, e.g. a worktree)
+SHARED = Path(os.environ.get('FORROCKET_SHARED') or REPO.parent / 'shared')
+ROS2_KIT = SHARED / 'tools' / 'ros2-cli-kit' / 'install.sh'
+
+
+def _in_venv():
+    return sys.prefix != getattr(sys, 'base_prefix', sys.prefix)
+
+
+def find_ros2():
+    """
+    Return (``ros2`` executable, 'system' | 'kit'), installing the kit if need be; or None.
+
+    A ROS installation's ``ros2`` on PATH wins (its environment sourced as usual). Else the
+    ``ros2`` of this venv (``make venv`` installs the kit there when there is no system one),
+    else the kit at ``../shared/tools/ros2-cli-kit`` is installed into this venv now.
+    """
+    system = shutil.which('ros2')
+    venv_ros2 = Path(sys.executable).with_name('ros2')
+    if system and Path(system).resolve() != venv_ros2.resolve():
+        return Path(system), 'system'
+    if venv_ros2.is_file():
+        return venv_ros2, 'kit'
+    if ROS2_KIT.is_file() and _in_venv():
+        subprocess.run(['bash', str(ROS2_KIT), sys.prefix], check=True, timeout=600,
+                       capture_output=True, text=True)
+        if venv_ros2.is_file():
+            return venv_ros2, 'kit'
+    return None
+
+
+@pytest.fixture(scope='session')
+def ros2_cli(ros_env):
+    """
+    (``ros2`` path, environment) for running the real ROS 2 CLI against the colcon install.
+
+    Skips, saying why, when there is neither a system ``ros2`` nor the kit. The kit's ament
+    index is the venv (``AMENT_PREFIX_PATH`` gets it after the install prefix). The ros2
+    daemon of this run's ROS_DOMAIN_ID is stopped at the end of the session.
+    """
+    found = find_ros2()
+    if found is None:
+        pytest.skip(f'no ros2 CLI: none on PATH and no kit at {ROS2_KIT}')
+    exe, kind = found
+    env = dict(ros_env)
+    if kind == 'kit':
+        env['AMENT_PREFIX_PATH'] = os.pathsep.join(
+            p for p in (env.get('AMENT_PREFIX_PATH', ''), sys.prefix) if p)
+        env['PATH'] = os.pathsep.join((str(exe.parent), env.get('PATH', '')))
+    yield exe, env
+    subprocess.run([str(exe), 'daemon', 'stop'], env=env, capture_output=True, timeout=60)

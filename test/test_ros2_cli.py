@@ -1,0 +1,401 @@
+"""
+A ROS user's workflow with the real ``ros2`` command line, every step a separate process.
+
+The package is built once with colcon (``sim_install``); ``ros2`` is a ROS installation's
+when one is on PATH, else the Jazzy CLI kit in the venv (``conftest.ros2_cli``; skipped,
+saying why, when there is neither). What is checked is what a user sees: the launch's exit
+code and that its processes are gone, parameter values as ``ros2 param get`` prints them, the
+rates ``ros2 topic hz`` measures, messages ``ros2 topic echo`` prints, service answers, and
+the nodes' log lines after ``ros2 topic pub``.
+"""
+import json
+import math
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parent.parent
+G = 9.80665
+# the documented sensor rates [Hz] (docs/SENSORS.md defaults; the bundled rocket's IMU 1 kHz)
+RATES = {'/imu/data_raw': 1000.0, '/baro/pressure': 50.0, '/gnss/fix': 10.0,
+         '/imu/mag': 100.0}
+# ros2 topic echo of /events as docs/NODE.md says: every past event for a late subscriber
+EVENTS_QOS_ARGS = ('--qos-durability', 'transient_local', '--qos-reliability', 'reliable',
+                   '--qos-depth', '1000')
+
+
+# ---------------------------------------------------------------------- helpers
+def _session_processes(sid):
+    """PIDs of the live processes of session ``sid`` (a Popen with start_new_session)."""
+    pids = []
+    for d in Path('/proc').iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / 'stat').read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(')') + 2:].split()
+        if fields[0] != 'Z' and int(fields[3]) == sid:     # state, ppid, pgrp, session
+            pids.append(int(d.name))
+    return pids
+
+
+def _cpu_seconds(pid):
+    """User + system CPU time of process ``pid`` [s] (from /proc)."""
+    stat = Path(f'/proc/{pid}/stat').read_text()
+    fields = stat[stat.rindex(')') + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _children(pid):
+    out = []
+    for d in Path('/proc').iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / 'stat').read_text()
+            except OSError:
+                continue
+            if int(stat[stat.rindex(')') + 2:].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+class Background:
+    """A ``ros2`` command running in its own session; its output goes to a file."""
+
+    def __init__(self, cli, args, log):
+        exe, env = cli
+        self.log = Path(log)
+        self._file = open(self.log, 'w')
+        self.proc = subprocess.Popen([str(exe)] + [str(a) for a in args], env=env,
+                                     stdout=self._file, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+
+    @property
+    def text(self):
+        return self.log.read_text(errors='replace')
+
+    def wait_for(self, pattern, timeout=60.0, count=1):
+        """Wait until ``pattern`` (regex) has matched ``count`` times; return the matches."""
+        deadline = time.monotonic() + timeout
+        while True:
+            found = re.findall(pattern, self.text)
+            if len(found) >= count:
+                return found
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise AssertionError(f'no {pattern!r} (x{count}) in the output of '
+                                     f'{self.proc.args[1:3]}:\n{self.text[-4000:]}')
+            time.sleep(0.1)
+
+    def wait(self, timeout):
+        """Wait for the exit; return the exit code (AssertionError after ``timeout``)."""
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f'{self.proc.args[1:3]} still running after {timeout} s:\n'
+                                 f'{self.text[-4000:]}') from None
+
+    def interrupt(self, timeout=30.0):
+        """Ctrl-C (SIGINT to the command); return its exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        return self.wait(timeout)
+
+    def close(self):
+        """Kill whatever of its session is left (a failed test), close the log."""
+        for pid in _session_processes(self.proc.pid):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if self.proc.poll() is None:
+            self.proc.wait(timeout=10)
+        self._file.close()
+
+
+def ros2(cli, *args, timeout=60.0):
+    """Run ``ros2 ARGS`` to the end; return (exit code, output)."""
+    exe, env = cli
+    r = subprocess.run([str(exe)] + [str(a) for a in args], env=env, capture_output=True,
+                       text=True, timeout=timeout)
+    return r.returncode, r.stdout + r.stderr
+
+
+def ros2_until(cli, *args, expect, timeout=60.0):
+    """Run ``ros2 ARGS`` until its output matches ``expect`` (regex; discovery takes a
+    moment); return the output."""
+    deadline = time.monotonic() + timeout
+    while True:
+        code, out = ros2(cli, *args)
+        if re.search(expect, out):
+            return out
+        if time.monotonic() > deadline:
+            raise AssertionError(f'ros2 {" ".join(map(str, args))} (exit {code}): no '
+                                 f'{expect!r} in:\n{out}')
+        time.sleep(0.5)
+
+
+def _rocket(tmp_path, name, thrust_scale=1.0, throttleable=False, end_time=None):
+    """The bundled rocket with its own triggers, a scaled motor, optionally throttleable."""
+    data = yaml.safe_load((REPO / 'config' / 'default_rocket.yaml').read_text())
+    curve = data['engine']['thrust_curve']
+    curve['thrust'] = [thrust_scale * f for f in curve['thrust']]
+    data['engine']['throttleable'] = throttleable
+    if end_time is not None:
+        data['solver']['end_time'] = end_time
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _hz(text):
+    rates = re.findall(r'average rate: ([0-9.]+)', text)
+    return float(rates[-1]) if rates else None
+
+
+@pytest.fixture
+def background(ros2_cli, tmp_path):
+    """Start ``ros2`` commands in the background: ``background('launch', ...)``."""
+    started = []
+
+    def start(*args):
+        b = Background(ros2_cli, args, tmp_path / f'bg{len(started)}_{args[0]}.log')
+        started.append(b)
+        return b
+    yield start
+    for b in reversed(started):
+        b.close()
+
+
+# ---------------------------------------------------------------------- the tests
+def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, background,
+                                                               tmp_path):
+    """``ros2 launch`` (sim alone, real time): everything a user does with the CLI."""
+    rocket = _rocket(tmp_path, 'throttleable.yaml', throttleable=True)
+    launch = background('launch', 'forrocket_ros', 'sim.launch.py', f'rocket:={rocket}')
+    launch.wait_for(r'waiting on the pad for ~/launch')
+    assert "on the rocket file's triggers" in launch.text     # no avionics: the file rules
+
+    # ros2 topic hz on the sensor topics, all at once, ~6 s each (real-time mode)
+    hz = {topic: background('topic', 'hz', topic) for topic in RATES}
+    for b in hz.values():
+        b.wait_for(r'average rate', timeout=60.0)
+    time.sleep(5.0)
+    measured = {}
+    for topic, b in hz.items():
+        b.interrupt()
+        measured[topic] = _hz(b.text)
+    for topic, expected in RATES.items():
+        # inter-arrival times at the listener: scheduling on a loaded 2-core machine moves
+        # single arrivals, not the mean; 10 % bounds it (a wrong rate is off by 2x or more)
+        assert measured[topic] == pytest.approx(expected, rel=0.10), (topic, measured)
+
+    # ros2 topic echo --once: REP 145 pad reading (the IMU at rest measures +g upward)
+    code, out = ros2(ros2_cli, 'topic', 'echo', '--once', '/imu/data_raw', timeout=60.0)
+    assert code == 0, out
+    imu = yaml.safe_load(out.split('---')[0])
+    acc = imu['linear_acceleration']
+    norm = math.sqrt(acc['x'] ** 2 + acc['y'] ** 2 + acc['z'] ** 2)
+    # central gravity at the pad (9.80 m/s^2 minus the centrifugal 0.02) + bias/noise < 0.3
+    assert norm == pytest.approx(G, abs=0.3)
+    # body x is the nose, 85 deg up on the rail: + g sin(85 deg) along it
+    assert acc['x'] == pytest.approx(G * math.sin(math.radians(85.0)), abs=0.3)
+    gyro = imu['angular_velocity']
+    assert math.sqrt(gyro['x'] ** 2 + gyro['y'] ** 2 + gyro['z'] ** 2) < 0.02   # rad/s
+    assert imu['header']['frame_id'] == 'imu_link'
+    assert imu['header']['stamp']['sec'] < 10_000        # simulation time, not the wall clock
+
+    # ros2 param set at run time: accepted, and refused with the reason
+    out = ros2_until(ros2_cli, 'param', 'set', '/sim', 'real_time_factor', '2.0',
+                     expect='Set parameter successful')
+    out = ros2_until(ros2_cli, 'param', 'get', '/sim', 'real_time_factor',
+                     expect=r'value is: 2\.0')
+    for args, why in ((('real_time_factor', '500.0'), r'failed'),
+                      (('seed', '5'), r'failed.*read-only|read-only'),
+                      (('mode', 'warp'), r"mode 'warp': expected one of"),
+                      (('after_landing', 'never'), r"after_landing 'never': expected")):
+        code, out = ros2(ros2_cli, 'param', 'set', '/sim', *args)
+        assert re.search(why, out, re.I | re.S), (args, out)
+        assert 'successful' not in out, (args, out)
+    assert 'value is: 0' in ros2_until(ros2_cli, 'param', 'get', '/sim', 'seed',
+                                       expect='value is')
+    ros2_until(ros2_cli, 'param', 'set', '/sim', 'real_time_factor', '1.0',
+               expect='Set parameter successful')
+
+    # ros2 service call ~/launch: ignition (T+0); a second call is refused, saying why
+    out = ros2_until(ros2_cli, 'service', 'call', '/sim/launch', 'std_srvs/srv/Trigger',
+                     expect='success=')
+    assert 'success=True' in out and 'T+0' in out, out
+    code, out = ros2(ros2_cli, 'service', 'call', '/sim/launch', 'std_srvs/srv/Trigger')
+    assert 'success=False' in out and 'launch refused: ' in out and 'None' not in out, out
+    launch.wait_for(r'event rail_clear at T\+0\.3\d\d s')
+
+    # ros2 topic pub of the commands (burning, off the rail): accepted and refused
+    pub = ('topic', 'pub', '--once', '--keep-alive', '1.0')
+    for topic, kind, value, expect in (
+            ('/cmd/throttle', 'std_msgs/msg/Float64', '{data: 0.5}', r'throttle 0\.5 accepted'),
+            ('/cmd/throttle', 'std_msgs/msg/Float64', '{data: 1.5}',
+             r'throttle 1\.5 rejected: expected a fraction'),
+            ('/cmd/deploy', 'std_msgs/msg/String', '{data: drogue}', r"deploy 'drogue' accepted"),
+            ('/cmd/deploy', 'std_msgs/msg/String', '{data: nosuch}', r"deploy 'nosuch' rejected"),
+    ):
+        code, out = ros2(ros2_cli, *pub, topic, kind, value)
+        assert code == 0, out
+        launch.wait_for(expect, timeout=20.0)
+    launch.wait_for(r'event deploy \(drogue\) at T\+')
+
+    # ~/reset: back on the pad; then no more events come until a launch
+    out = ros2_until(ros2_cli, 'service', 'call', '/sim/reset', 'std_srvs/srv/Trigger',
+                     expect='success=')
+    assert 'success=True' in out and 'back on the pad' in out, out
+    launch.wait_for(r'event reset')
+    logged = re.findall(r'\]: event (\w+)', launch.text)
+    assert logged[:2] == ['launch', 'ignition'] and logged[-1] == 'reset', logged
+
+    # a late subscriber with the documented QoS gets every past event, in order
+    echo = background('topic', 'echo', '/events', 'std_msgs/msg/String', '--field', 'data',
+                      *EVENTS_QOS_ARGS)
+    echo.wait_for(r'"event": "reset"', timeout=60.0)
+    time.sleep(1.0)
+    echo.interrupt()
+    records = [json.loads(line) for line in echo.text.splitlines() if line.startswith('{')]
+    assert [r['event'] for r in records] == logged
+    by_name = {r['event']: r for r in records}
+    # mission elapsed time: from ignition (the pad wait is in t, not in met)
+    assert by_name['ignition']['met'] == 0.0 and by_name['launch']['met'] is None
+    rc = by_name['rail_clear']
+    assert rc['met'] == pytest.approx(0.347, abs=0.01)     # the batch flight's rail clear
+    assert rc['t'] - rc['met'] == pytest.approx(by_name['ignition']['t'], abs=1e-9)
+    assert by_name['ignition']['t'] > 5.0                   # it waited on the pad
+
+    # Ctrl-C: the launch exits 0 and its processes are gone
+    children = _children(launch.proc.pid)
+    assert children
+    assert launch.interrupt() == 0, launch.text[-3000:]
+    time.sleep(0.5)
+    assert not _session_processes(launch.proc.pid), launch.text[-3000:]
+
+
+def test_launch_with_avionics_in_a_namespace(ros2_cli, background, tmp_path):
+    """avionics:=true in a namespace: both parameter files apply; the avionics recovers."""
+    rocket = _rocket(tmp_path, 'small.yaml', thrust_scale=0.35)   # ~1 km, about 95 s
+    params = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
+    params['/**']['ros__parameters']['truth_rate'] = 20.0          # tells the file's value
+    sim_params = tmp_path / 'my_sim.yaml'
+    sim_params.write_text(yaml.safe_dump(params))
+    launch = background('launch', 'forrocket_ros', 'sim.launch.py', 'namespace:=rocket1',
+                        'avionics:=true', 'mode:=fast', 'after_landing:=exit',
+                        f'rocket:={rocket}', f'params_file:={sim_params}')
+    launch.wait_for(r'waiting on the pad for ~/launch')
+    launch.wait_for(r'armed on the pad')
+    assert 'on command only (recovery:=command' in launch.text
+    for node, name, value in (('/rocket1/avionics', 'main_altitude', r'300\.0'),
+                              ('/rocket1/avionics', 'use_sim_time', 'True'),
+                              ('/rocket1/sim', 'truth_rate', r'20\.0'),
+                              ('/rocket1/sim', 'recovery', 'command'),
+                              ('/rocket1/sim', 'mode', 'fast')):
+        ros2_until(ros2_cli, 'param', 'get', node, name, expect=rf'value is: {value}\b')
+    out = ros2_until(ros2_cli, 'service', 'call', '/rocket1/sim/launch', 'std_srvs/srv/Trigger',
+                     expect='success=')
+    assert 'success=True' in out, out
+    # the whole flight in fast mode; the sim exits after the landing, and so does the launch
+    assert launch.wait(timeout=200.0) == 0, launch.text[-4000:]
+    text = launch.text
+    for pattern in (r"commanding 'drogue' at T\+\d", r"deploy 'drogue' accepted",
+                    r"commanding 'main' at T\+\d", r"deploy 'main' accepted",
+                    r'event landing at T\+\d', r'exiting \(after_landing exit\)'):
+        assert re.search(pattern, text), (pattern, text[-4000:])
+    assert 'rejected' not in text and '-0.0 m' not in text, text[-4000:]
+    assert not _session_processes(launch.proc.pid)
+
+
+def test_launch_with_a_bad_rocket_fails_and_stops_everything(ros2_cli, background):
+    launch = background('launch', 'forrocket_ros', 'sim.launch.py',
+                        'rocket:=/nonexistent/rocket.yaml', 'avionics:=true')
+    code = launch.wait(timeout=90.0)
+    text = launch.text
+    assert code != 0, text
+    assert 'configuration error' in text and '/nonexistent/rocket.yaml' in text, text
+    assert re.search(r'sim-\d+ exited with code 2', text), text
+    time.sleep(0.5)
+    assert not _session_processes(launch.proc.pid), text
+
+
+FOLLOWER = r'''
+import json, sys, time
+import rclpy
+from rosgraph_msgs.msg import Clock
+from rclpy.qos import qos_profile_sensor_data
+rclpy.init(args=sys.argv)
+node = rclpy.create_node('follower')
+last = {}
+node.create_subscription(Clock, '/clock', lambda m: last.update(
+    t=m.clock.sec + m.clock.nanosec * 1e-9), qos_profile_sensor_data)
+end = None
+while end is None or time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.02)
+    if 't' in last:
+        end = end or time.monotonic() + float(sys.argv[1])
+        now = node.get_clock().now().nanoseconds * 1e-9
+        print(json.dumps({'wall': time.monotonic(), 'now': now, 'clock': last['t']}),
+              flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def test_ros2_run_fast_sim_time_follower_idle_and_exit(ros2_cli, background, ros_env,
+                                                       tmp_path):
+    """``ros2 run`` in fast mode: a use_sim_time node follows /clock; idle after landing."""
+    rocket = _rocket(tmp_path, 'small.yaml', thrust_scale=0.35)
+    script = tmp_path / 'follower.py'
+    script.write_text(FOLLOWER)
+    follower = subprocess.Popen(
+        [sys.executable, str(script), '3.0', '--ros-args', '-p', 'use_sim_time:=true'],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        sim = background('run', 'forrocket_ros', 'sim', '--ros-args', '-p', 'mode:=fast',
+                         '-p', 'launch_delay:=0.0', '-p', f'config:={rocket}',
+                         '-p', 'truth_rat:=10.0')
+        out, _ = follower.communicate(timeout=120)
+    finally:
+        if follower.poll() is None:
+            follower.kill()
+    samples = [json.loads(line) for line in out.splitlines() if line.startswith('{')]
+    assert len(samples) > 20, out
+    nows = [s['now'] for s in samples]
+    assert all(b >= a for a, b in zip(nows, nows[1:]))
+    speed = (nows[-1] - nows[0]) / (samples[-1]['wall'] - samples[0]['wall'])
+    assert speed > 2.0, speed           # fast mode: sim time runs several times the wall's
+    assert nows[-1] < 10_000            # simulation time, not the system clock
+    lag = sorted(abs(s['now'] - s['clock']) for s in samples)
+    assert lag[len(lag) // 2] < 0.5, lag[-5:]    # median [s of sim time]: follows /clock
+
+    assert re.search(r"unknown parameter 'truth_rat' ignored \(did you mean 'truth_rate'\?\)",
+                     sim.text), sim.text[-2000:]
+    sim.wait_for(r'flight over at T\+\d+\.\d+ s: idle', timeout=180.0)
+    assert re.search(r'event landing at T\+\d', sim.text)
+    # idle: /clock stops, the process hardly uses the CPU
+    pid = ([p for p in _session_processes(sim.proc.pid) if p != sim.proc.pid]
+           or [sim.proc.pid])[0]             # the node (ros2 run starts it as a child)
+    time.sleep(0.5)
+    c0, w0 = _cpu_seconds(pid), time.monotonic()
+    code, out = ros2(ros2_cli, 'topic', 'echo', '--once', '--timeout', '2', '/clock')
+    time.sleep(max(0.0, 3.0 - (time.monotonic() - w0)))
+    cpu = (_cpu_seconds(pid) - c0) / (time.monotonic() - w0)
+    assert 'sec:' not in out, out        # nothing on /clock for 2 s
+    assert cpu < 0.15, f'{cpu:.0%} of a core while idle after landing'
+    print(f'idle after landing: {cpu:.1%} of a core')
+    # and asked to exit at run time, it does (exit code 0)
+    ros2_until(ros2_cli, 'param', 'set', '/sim', 'after_landing', 'exit',
+               expect='Set parameter successful')
+    assert sim.wait(timeout=30.0) == 0, sim.text[-2000:]
+    assert 'exiting (after_landing exit)' in sim.text
