@@ -120,9 +120,17 @@ def _format_event(e):
         unit = {'rail_clear': 'm/s', 'burnout': 'm/s', 'landing': 'm/s', 'max_q': 'Pa',
                 'apogee': 'm above ground', 'throttle': ''}.get(name, '')
         extra = f'  ({value:.1f} {unit})'.rstrip()
+    return f'>> {_met_text(e):>11}  {name}{detail}  {where}{extra}'
+
+
+def _met_text(e, digits=3):
+    """T+ of an event record (its ``met``, s since ignition), or its flight time before."""
+    from forrocket_ros.core.mission_time import t_plus
+    met = e.get('met')
+    if isinstance(met, (int, float)):
+        return t_plus(met, digits)
     t = e.get('t')
-    t_text = f'{t:8.3f} s' if isinstance(t, (int, float)) else ''
-    return f'>> {t_text}  {name}{detail}  {where}{extra}'
+    return f't {t:.{digits}f} s' if isinstance(t, (int, float)) else ''
 
 
 def _avionics_settings(params):
@@ -134,7 +142,9 @@ def _avionics_settings(params):
     if params is not None:
         import yaml
         data = yaml.safe_load(Path(params).read_text(encoding='utf-8')) or {}
-        given = (data.get('avionics') or {}).get('ros__parameters') or {}
+        # keyed '/**' (any namespace) or by the node's name
+        section = data.get('/**') or data.get('avionics') or {}
+        given = section.get('ros__parameters') or {}
         out.update({k: given[k] for k in out if k in given})
     return out
 
@@ -404,7 +414,12 @@ def _status_line(v, achieved=None, requested=None):
             return fmt % float(v[key])
         except (KeyError, ValueError):
             return '?'
-    line = (f"t {num('flight_time', '%7.1f')} s  {v.get('phase', '?'):8s} "
+    from forrocket_ros.core.mission_time import t_plus
+    try:
+        met = t_plus(float(v['met']), 1)
+    except (KeyError, ValueError):
+        met = 'T+?'
+    line = (f"{met:>10}  {v.get('phase', '?'):8s} "
             f"height {num('height_agl', '%7.1f')} m  speed {num('speed', '%6.1f')} m/s  "
             f"Mach {num('mach', '%4.2f')}")
     if achieved is not None:
@@ -422,12 +437,12 @@ def _summary(seen):
     print('\nflight summary:')
     if apogee:
         print(f"  apogee {apogee.get('value', float('nan')):.1f} m above ground "
-              f"at {apogee.get('t', float('nan')):.2f} s")
+              f'at {_met_text(apogee, 2)}')
     for d in deploys:
-        print(f"  {d.get('detail')} deployed at {d.get('t', float('nan')):.2f} s, "
+        print(f"  {d.get('detail')} deployed at {_met_text(d, 2)}, "
               f"{d.get('height_agl', float('nan')):.1f} m above ground")
     if landing:
-        print(f"  landed at {landing.get('t', float('nan')):.2f} s, "
+        print(f'  landed at {_met_text(landing, 2)}, '
               f"{landing.get('value', float('nan')):.1f} m/s")
 
 
