@@ -31,6 +31,7 @@ setup(
             'flight = forrocket_ros.cli.batch:main',
             'avionics = forrocket_ros.ros.avionics:main',
             'mavlink_bridge = forrocket_ros.cli.mavlink_bridge:main',
+            'dispersion = forrocket_ros.cli.dispersion:main',
         ],
     },
 )

@@ -22,6 +22,7 @@ LAYERS = (
     ('config',),                    # schema dataclasses, validated reading, the readers
     ('simulation',),                # rclpy-free loop (Flight + sensors), pacing
     ('mavlink', 'recording'),       # HIL bridge; rosbag2 writer (independent of each other)
+    ('campaign',),                  # dispersion campaigns: sampling, runs, statistics, plots
     ('ros',),                       # the only rclpy code: node, messages, avionics, demo
     ('cli',),                       # command-line programs
 )

@@ -49,6 +49,7 @@ def config_from_mapping(data, source='<mapping>', base_dir='.'):
     sensors_raw = top.raw('sensors', None)
     if sensors_raw is not None and not isinstance(sensors_raw, Mapping):
         raise top.error('sensors', sensors_raw, 'expected a mapping')
+    top.raw('dispersion', None)     # a campaign's section (campaign.spec); flights ignore it
     top.finish()
     return SimConfig(source, name, launch, vehicle, engine, recovery, wind, solver,
                      sensors_raw)

@@ -1,0 +1,1 @@
+"""Dispersion campaigns: sampled runs, avionics in the loop, statistics, KML and plots."""

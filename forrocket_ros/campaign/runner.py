@@ -1,0 +1,287 @@
+"""
+One campaign run: fly the perturbed vehicle from the pad to the landing, return its row.
+
+Without avionics the run steps the bare ``Flight`` exactly as the ``flight`` command does
+(samples every ``solver.output_interval`` and at every event), so a zero-dispersion run
+gives the same numbers as ``flight``. With avionics in the loop it drives the
+``simulation.Simulation`` (Flight + SensorSuite, only the sensors the avionics reads) and
+hands every sample to the avionics; the canopies open only on its commands.
+
+The avionics interface (a user class named ``package.module:Class`` in the campaign):
+
+- ``Class(canopies, **options)``: ``canopies`` the vehicle's canopy names in order;
+- ``sensors``: a tuple of the sensor names it reads, of 'imu', 'baro', 'gnss', 'mag'
+  (default ('baro',)); the others are switched off in its runs;
+- ``update(sample) -> iterable of canopy names``: called with every sample
+  (``sensors.samples.BaroSample`` etc.: ``t`` [s], SI fields) in time order; the names
+  returned are deployed at once (a refused command is counted in ``avionics_refused``);
+- ``finished`` (optional): True once it will command nothing more; the run then flies the
+  rest of the descent without sensors (faster, same physics).
+
+:class:`ExampleAvionics` is this interface around ``avionics.detector.ApogeeDetector``.
+``run_one`` never raises: an error becomes a row with ``status`` 'error' and its text.
+"""
+import importlib
+import math
+import traceback
+
+from forrocket_ros.avionics.detector import ApogeeDetector, AvionicsConfig, DONE, MAIN
+from forrocket_ros.campaign import inputs as run_inputs
+from forrocket_ros.core.flight import Flight
+from forrocket_ros.errors import CommandError
+
+BODY = 'vehicle'        # the single body of today's vehicles (stages: one prefix each)
+
+
+class ExampleAvionics:
+    """The example avionics (barometer-only ApogeeDetector) behind the run interface."""
+
+    sensors = ('baro',)
+
+    def __init__(self, canopies, **options):
+        """Build the detector; ``options`` are AvionicsConfig fields (SI units)."""
+        if canopies and 'drogue_canopy' not in options:
+            options['drogue_canopy'] = canopies[0]
+        if 'main_canopy' not in options:
+            options['main_canopy'] = canopies[-1] if len(canopies) > 1 else ''
+        self.detector = ApogeeDetector(AvionicsConfig(**options))
+
+    @property
+    def finished(self):
+        """Return True once every canopy it deploys has been commanded."""
+        d = self.detector
+        return d.state in (MAIN, DONE) or (d.state == 'descent' and not d.config.main_canopy)
+
+    def update(self, sample):
+        """Feed one barometer sample; return the canopies to deploy now."""
+        return self.detector.update(sample.t, sample.pressure, sample.pressure_variance)
+
+
+def load_avionics(logic):
+    """Return the avionics class of ``logic`` ('example' or 'package.module:Class')."""
+    if logic == 'example':
+        return ExampleAvionics
+    module, _, name = logic.partition(':')
+    cls = getattr(importlib.import_module(module), name, None)
+    if cls is None:
+        raise ValueError(f'avionics logic {logic!r}: no {name!r} in module {module!r}')
+    return cls
+
+
+def canopy_roles(config, spec):
+    """Return (apogee canopy, main canopy) names: the first and the last of two or more."""
+    names = config.recovery.names()
+    options = dict(spec.avionics.options) if spec.avionics else {}
+    drogue = options.get('drogue_canopy', names[0] if names else '')
+    main = options.get('main_canopy', names[-1] if len(names) > 1 else '')
+    return drogue, main
+
+
+def result_columns(config, spec):
+    """Return the result column names (after the inputs) of rows of this campaign."""
+    cols = ['apogee_height_agl', 'apogee_time', 'max_mach', 'burnout_time',
+            'rail_clear_speed']
+    landing = ('time', 'speed', 'lat_deg', 'lon_deg', 'east', 'north', 'distance')
+    cols += [f'{BODY}_landing_{k}' for k in landing]
+    for c in config.recovery.names():
+        cols += [f'{c}_deploy_time', f'{c}_deploy_height_agl', f'{c}_deploy_speed',
+                 f'{c}_open_time']
+    if spec.avionics:
+        cols += ['avionics_apogee_delay', 'avionics_drogue_on_time', 'avionics_main_in_band',
+                 'avionics_refused']
+    return cols
+
+
+class _Recorder:
+    """Maxima and event states of one flight (what the row reports)."""
+
+    def __init__(self, flight):
+        self.flight = flight
+        self.best_mach = -1.0
+        self.at = {}            # event key -> (t, height_agl, airspeed, lat, lon, east, north)
+        self.ground = flight.model.ground_height
+        self.refused = 0
+
+    def sample(self, events=()):
+        f = self.flight
+        d = f.detail()
+        if d.mach > self.best_mach:
+            self.best_mach = d.mach
+        for ev in events:
+            key = ev.name if ev.name not in ('deploy', 'open') else f'{ev.name}:{ev.detail}'
+            if key not in self.at:
+                self.at[key] = self._where(d, ev.t, ev.height)
+
+    def _where(self, d, t, height):
+        model = self.flight.model
+        pad, c = model.pad_ecef, model.c_ne_pad
+        r = d.r_ecef
+        dx, dy, dz = r[0] - pad[0], r[1] - pad[1], r[2] - pad[2]
+        north = c[0][0] * dx + c[0][1] * dy + c[0][2] * dz
+        east = c[1][0] * dx + c[1][1] * dy + c[1][2] * dz
+        return (t, height - self.ground, d.airspeed, math.degrees(d.lat), math.degrees(d.lon),
+                east, north)
+
+
+def _fly_bare(flight, rec, interval):
+    """Step the Flight as the batch ``flight`` command does (samples and events)."""
+    n = 0
+    while not (flight.landed or flight.ended):
+        n += 1
+        target = n * interval
+        for ev in flight.peek_events(target):
+            if ev.t > flight.t:
+                rec.sample(flight.advance_to(ev.t))
+        rec.sample(flight.advance_to(target))
+
+
+def _fly_avionics(config, inputs, avionics_cls, options, rec_holder, interval):
+    """Drive the Simulation with the avionics in the loop; return (Flight, recorder, avi)."""
+    import dataclasses
+    from forrocket_ros.core.state import Event
+    from forrocket_ros.simulation.loop import Simulation
+    avi = avionics_cls(config.recovery.names(), **dict(options))
+    wanted = tuple(getattr(avi, 'sensors', ('baro',)))
+    sensors = config.sensors
+    sensors = dataclasses.replace(sensors, **{
+        name: dataclasses.replace(getattr(sensors, name), enabled=name in wanted)
+        for name in ('imu', 'baro', 'gnss', 'mag')})
+    config = dataclasses.replace(config)
+    config.__dict__['sensors'] = sensors          # the cached_property's slot
+    ign = config.launch.ignition_time
+    sim = Simulation(config, seed=inputs.seed, ignition_time=0.0 if ign is None else ign,
+                     truth_rate=0.0, iip_rate=0.0)
+    flight = sim.flight
+    rec = _Recorder(flight)
+    rec_holder.append(rec)
+    rec.sample()
+    n = 1
+    while not (flight.landed or flight.ended):
+        if getattr(avi, 'finished', False):
+            _fly_bare_from(flight, rec, interval, n)
+            break
+        t_grid = n * interval
+        t_next = min(sim.next_time(), t_grid)
+        for ev in flight.peek_events(t_next):
+            if ev.t > flight.t:
+                _handle(sim, rec, avi, sim.advance_to(ev.t), Event)
+        _handle(sim, rec, avi, sim.advance_to(t_next), Event)
+        if t_next >= t_grid:
+            rec.sample()
+            n += 1
+    return flight, rec, avi
+
+
+def _fly_bare_from(flight, rec, interval, n):
+    while not (flight.landed or flight.ended):
+        target = n * interval
+        for ev in flight.peek_events(target):
+            if ev.t > flight.t:
+                rec.sample(flight.advance_to(ev.t))
+        rec.sample(flight.advance_to(target))
+        n += 1
+
+
+def _handle(sim, rec, avi, outputs, event_type):
+    events = [o.item for o in outputs if type(o.item) is event_type]
+    if events:
+        rec.sample(events)
+    for o in outputs:
+        item = o.item
+        if type(item) is event_type:
+            continue
+        for canopy in avi.update(item) or ():
+            try:
+                sim.deploy(canopy)
+            except CommandError:
+                rec.refused += 1
+                continue
+            rec.sample(sim.flight.events[-1:])
+
+
+def run_one(config, spec, inputs):
+    """Fly run ``inputs`` (a RunInputs) of campaign ``spec`` on ``config``; return its row."""
+    row = {'index': inputs.index, 'sample': inputs.sample, 'seed': inputs.seed,
+           'recovery': inputs.recovery, 'status': 'error', 'error': ''}
+    row.update(inputs.values)
+    holder = []
+    try:
+        use_avionics = spec.avionics is not None and inputs.recovery != 'ballistic' \
+            and bool(config.recovery.canopies)
+        cfg = run_inputs.apply(config, spec, inputs, command_deploy=use_avionics)
+        interval = cfg.solver.output_interval
+        if use_avionics:
+            cls = load_avionics(spec.avionics.logic)
+            flight, rec, _ = _fly_avionics(cfg, inputs, cls, spec.avionics.options, holder,
+                                           interval)
+        else:
+            ign = cfg.launch.ignition_time
+            flight = Flight(cfg, ignition_time=0.0 if ign is None else ign)
+            rec = _Recorder(flight)
+            holder.append(rec)
+            rec.sample()
+            _fly_bare(flight, rec, interval)
+        row.update(_results(config, spec, flight, rec, use_avionics))
+        row['status'] = 'ok' if flight.landed else 'not_landed'
+        if not flight.landed:
+            row['error'] = f'end_time cap {cfg.solver.end_time} s reached before landing'
+    except Exception as exc:   # noqa: BLE001 (a failing run is a row, not a crash)
+        row['status'] = 'error'
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f' at {tb[-1].filename.rsplit("/", 1)[-1]}:{tb[-1].lineno}' if tb else ''
+        row['error'] = f'{type(exc).__name__}: {exc}{where}'
+        if holder:
+            try:
+                row.update(_results(config, spec, holder[0].flight, holder[0], False))
+            except Exception:   # noqa: BLE001 (partial results only)
+                pass
+    return row
+
+
+def _results(config, spec, flight, rec, use_avionics):
+    at = rec.at
+    out = {'max_mach': rec.best_mach}
+    ap = at.get('apogee')
+    if ap:
+        out['apogee_time'], out['apogee_height_agl'] = ap[0], ap[1]
+    ev_ap = next((e for e in flight.events if e.name == 'apogee'), None)
+    if ev_ap is not None:
+        out['apogee_height_agl'] = ev_ap.value          # the flight command's figure
+    bo = at.get('burnout')
+    if bo:
+        out['burnout_time'] = bo[0]
+    rc = next((e for e in flight.events if e.name == 'rail_clear'), None)
+    if rc is not None:
+        out['rail_clear_speed'] = rc.value
+    la = at.get('landing')
+    ev_la = next((e for e in flight.events if e.name == 'landing'), None)
+    if la:
+        p = f'{BODY}_landing_'
+        out[p + 'time'] = la[0]
+        out[p + 'speed'] = ev_la.value if ev_la is not None else None
+        out[p + 'lat_deg'], out[p + 'lon_deg'] = la[3], la[4]
+        out[p + 'east'], out[p + 'north'] = la[5], la[6]
+        out[p + 'distance'] = math.hypot(la[5], la[6])
+    for c in config.recovery.names():
+        dep = at.get(f'deploy:{c}')
+        if dep:
+            out[f'{c}_deploy_time'] = dep[0]
+            out[f'{c}_deploy_height_agl'] = dep[1]
+            out[f'{c}_deploy_speed'] = dep[2]
+        op = at.get(f'open:{c}')
+        if op:
+            out[f'{c}_open_time'] = op[0]
+    if spec.avionics and use_avionics:
+        drogue, main = canopy_roles(config, spec)
+        dep = at.get(f'deploy:{drogue}')
+        out['avionics_refused'] = rec.refused
+        if dep and ap:
+            out['avionics_apogee_delay'] = dep[0] - ap[0]
+            out['avionics_drogue_on_time'] = abs(dep[0] - ap[0]) <= spec.avionics.apogee_window
+        else:
+            out['avionics_drogue_on_time'] = False
+        band = spec.avionics.main_band
+        if band is not None and main:
+            m = at.get(f'deploy:{main}')
+            out['avionics_main_in_band'] = bool(m) and band[0] <= m[1] <= band[1]
+    return out
