@@ -25,8 +25,8 @@ def landing_map(path, rows, ellipses, outline, title, body='vehicle', rings=Fals
     """
     Plot the landing points east/north of the pad [m], the ellipses and the pad.
 
-    One colour per recovery mode, the 1/2/3-sigma ellipses; ``rings`` (a wind grid) joins the points of one wind speed (one ring per
-    speed, ForRocket's map). Returns the path.
+    One colour per recovery mode, the 1/2/3-sigma ellipses; ``rings`` (a wind grid) joins
+    the points of one wind speed (one ring per speed, ForRocket's map). Returns the path.
     """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 8))

@@ -13,6 +13,8 @@ Outputs (keys and columns documented in docs/BATCH.md):
 - ``--json PATH``: the summary in SI units (lat/lon in degrees, keys ending in ``_deg``);
 - ``--csv PATH``: the trajectory every ``--interval`` seconds (default: the config's output
   interval) plus one row at each event, a header row naming each column with its unit;
+- ``--plot DIR``: PNG plots against time (altitude, speed and Mach, acceleration, dynamic
+  pressure, angle of attack, attitude; events marked), one file each and ``flight.png``;
 - ``--kml PATH``: a Google Earth track (LineString, altitudeMode absolute; the altitude is
   the height above the WGS84 ellipsoid, while KML means MSL: they differ by the geoid
   separation, about +40 m in Japan) with a placemark at each event.
@@ -270,6 +272,14 @@ def write_kml(path, result):
         f.write(doc)
 
 
+def write_plots(directory, result, config):
+    """Write the flight's PNG plots into ``directory`` (matplotlib, headless); return paths."""
+    from forrocket_ros.campaign.plots import flight_plots
+    s = result.summary
+    return flight_plots(directory, result.samples, s['events'],
+                        float(config.launch.ground_height), f"{s['name']} ({s['config']})")
+
+
 def write_json(path, summary_dict):
     """Write the summary as JSON (SI units)."""
     import json
@@ -288,6 +298,9 @@ def _parser():
     p.add_argument('--interval', metavar='S', type=float, default=None,
                    help='trajectory sample interval [s] (default: the config output interval)')
     p.add_argument('--kml', metavar='PATH', help='write a Google Earth KML track')
+    p.add_argument('--plot', metavar='DIR', default=None,
+                   help='write PNG plots of the flight into DIR (altitude, speed and Mach, '
+                        'acceleration, dynamic pressure, angle of attack, attitude)')
     p.add_argument('--end-time', metavar='S', type=float, default=None,
                    help='override the end-time cap [s]')
     p.add_argument('--quiet', action='store_true', help='do not print the summary')
@@ -309,13 +322,15 @@ def main(argv=None):
         if args.end_time is not None and not args.end_time > 0.0:
             raise ConfigError('<command line>', '--end-time', args.end_time, 'must be > 0 s')
         result = fly(config, args.interval, args.end_time,
-                     trajectory=bool(args.csv or args.kml))
+                     trajectory=bool(args.csv or args.kml or args.plot))
         if args.json:
             write_json(args.json, result.summary)
         if args.csv:
             write_csv(args.csv, result.samples)
         if args.kml:
             write_kml(args.kml, result)
+        if args.plot:
+            write_plots(args.plot, result, config)
         if args.bag:
             from forrocket_ros.ros import flight_bag
             bag = flight_bag.write_flight_bag(config, args.bag, args.seed, args.storage,
