@@ -10,12 +10,12 @@ import csv
 import math
 from xml.sax.saxutils import escape
 
+from forrocket_ros.core.frames import dcm_ned_ecef, ecef_to_llh, llh_to_ecef
+
 FIXED = ('index', 'sample', 'seed', 'recovery', 'status', 'error')
 INTS = {'index', 'sample', 'seed', 'avionics_refused'}
 STRINGS = {'recovery', 'status', 'error', 'wind_profile'}
 BOOLS = {'avionics_drogue_on_time', 'avionics_main_in_band'}
-WGS84_A = 6378137.0             # [m]
-WGS84_E2 = 6.69437999014e-3     # first eccentricity squared [-]
 
 
 def columns(spec, result_names):
@@ -102,30 +102,34 @@ def rewrite_complete(path, cols, rows):
             w.writerow([format_value(r.get(c)) for c in cols])
 
 
-def offset_to_llh(lat0_deg, lon0_deg, east, north):
+def offset_to_llh(lat0_deg, lon0_deg, east, north, height=0.0):
     """
-    Return (lat, lon) [deg] of a point ``east``/``north`` [m] from (lat0, lon0) [deg].
+    Return (lat, lon) [deg] of the point ``east``/``north`` [m] of (lat0, lon0) [deg].
 
-    Local radii of curvature of WGS84 at lat0 (meridian M, prime vertical N): exact to first
-    order; the error grows like d^2 / R (about 0.1 m horizontally at 10 km).
+    The inverse of the runner's landing offsets (the ECEF offset projected on the pad's
+    north and east axes): the point with those projections at ellipsoid height ``height``
+    [m] (the ground), found by three corrections along the pad's vertical (exact to
+    micrometres at tens of km).
     """
-    lat0 = math.radians(lat0_deg)
-    s = math.sin(lat0)
-    w = math.sqrt(1.0 - WGS84_E2 * s * s)
-    m = WGS84_A * (1.0 - WGS84_E2) / w ** 3
-    n = WGS84_A / w
-    return (lat0_deg + math.degrees(north / m),
-            lon0_deg + math.degrees(east / (n * math.cos(lat0))))
+    lat0, lon0 = math.radians(lat0_deg), math.radians(lon0_deg)
+    pad = llh_to_ecef(lat0, lon0, height)
+    c = dcm_ned_ecef(lat0, lon0)
+    down = 0.0
+    for _ in range(4):
+        r = [pad[i] + c[0][i] * north + c[1][i] * east + c[2][i] * down for i in range(3)]
+        lat, lon, h = ecef_to_llh(*r)
+        down += h - height
+    return math.degrees(lat), math.degrees(lon)
 
 
 _MODE_COLOURS = {'parachute': 'ff00ff00', 'ballistic': 'ff0000ff'}   # KML aabbggrr
 
 
-def write_kml(path, name, pad, rows, ellipses, outline, body='vehicle'):
+def write_kml(path, name, pad, rows, ellipses, outline, body='vehicle', ground=0.0):
     """
     Write the landing map as KML: the pad, one point per landed run, the ellipses.
 
-    ``pad`` (lat, lon) [deg]; ``ellipses`` {mode: ellipse dict}; ``outline(ell, k)`` returns
+    ``pad`` (lat, lon) [deg], ``ground`` its ellipsoid height [m]; ``ellipses`` {mode: ellipse dict}; ``outline(ell, k)`` returns
     the k-sigma outline as (east, north) [m]. Points are clamped to the ground
     (altitudeMode clampToGround).
     """
@@ -150,7 +154,8 @@ def write_kml(path, name, pad, rows, ellipses, outline, body='vehicle'):
         ell = ellipses.get(mode)
         if ell and ell.get('count', 0) >= 3:
             for k in (1, 2, 3):
-                pts = [offset_to_llh(pad[0], pad[1], e, n) for e, n in outline(ell, k)]
+                pts = [offset_to_llh(pad[0], pad[1], e, n, ground)
+                       for e, n in outline(ell, k)]
                 coords = ' '.join(f'{lon:.8f},{lat:.8f},0' for lat, lon in pts)
                 out.append(f'<Placemark><name>{mode} {k} sigma</name><styleUrl>#{mode}'
                            '</styleUrl><LineString><tessellate>1</tessellate><coordinates>'

@@ -133,7 +133,7 @@ def finish(out, config, spec, rows, cols, seconds, flown):
         f.write('\n')
     ellipses = summary['landing_ellipses'][BODY]
     output.write_kml(out / 'landing.kml', f'{config.name} landing dispersion', pad, rows,
-                     ellipses, stats.ellipse_outline, BODY)
+                     ellipses, stats.ellipse_outline, BODY, config.launch.ground_height)
     from forrocket_ros.campaign import plots
     title = f'{config.name}: {spec.kind.replace("_", " ")}, seed {spec.seed}'
     plots.landing_map(out / 'landing_map.png', rows, ellipses, stats.ellipse_outline, title,
