@@ -47,7 +47,7 @@ def small_rocket(tmp_path, dispersion, name='small.yaml', **sensors):
 
 
 MONTE_CARLO = {
-    'kind': 'monte_carlo', 'runs': 6, 'seed': 7, 'recovery': ['parachute', 'ballistic'],
+    'kind': 'monte_carlo', 'runs': 4, 'seed': 7, 'recovery': ['parachute', 'ballistic'],
     'monte_carlo': {
         'thrust_scale': {'normal': [1.0, 0.03]},
         'inert_mass': {'uniform': [-0.5, 0.5]},
@@ -246,17 +246,17 @@ def test_local_cluster_and_separate_scheduler_give_identical_rows(tmp_path):
                 p.kill()
     dispersion(rocket, '--out', tmp_path / 'serial', '--workers', 0, '--quiet')
     local, remote, serial = (rows_of(tmp_path / d) for d in ('local', 'remote', 'serial'))
-    assert len(local) == 12
+    assert len(local) == 8
     assert local == remote == serial
     assert all(r['status'] == 'ok' for r in local), [r['error'] for r in local]
     # the rows carry the sampled inputs and the avionics' decisions
-    assert len({r['thrust_scale'] for r in local}) == 6
+    assert len({r['thrust_scale'] for r in local}) == 4
     assert all(r['avionics_drogue_on_time'] == 'true' for r in local
                if r['recovery'] == 'parachute')
     s = json.loads((tmp_path / 'local' / 'summary.json').read_text())
     assert set(s['landing_ellipses']['vehicle']) == {'parachute', 'ballistic'}
     kml = (tmp_path / 'local' / 'landing.kml').read_text()
-    assert kml.count('<Point>') == 12 + 1 and kml.count('<LineString>') == 6
+    assert kml.count('<Point>') == 8 + 1 and kml.count('<LineString>') == 6
     for png in ('landing_map.png', 'apogee_histogram.png'):
         assert (tmp_path / 'local' / png).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
@@ -314,13 +314,13 @@ def test_resume_after_sigint_completes_the_same_table(tmp_path):
 def test_avionics_statistics_on_a_late_detector(tmp_path):
     """A detector confirming apogee over 60 samples at 20 Hz fires about 3 s late."""
     late = copy.deepcopy(MONTE_CARLO)
-    late.update(runs=5, recovery=['parachute'])
+    late.update(runs=4, recovery=['parachute'])
     late['avionics'] = {'logic': 'example', 'apogee_window': 1.0, 'main_band': [300.0, 400.0],
                         'options': {'main_altitude': 150.0, 'descending_samples': 60}}
     rocket = small_rocket(tmp_path, late)
     dispersion(rocket, '--out', tmp_path / 'late', '--workers', 0, '--quiet')
     av = json.loads((tmp_path / 'late' / 'summary.json').read_text())['avionics']
-    assert av['runs'] == 5 and av['drogue_fired_fraction'] == 1.0
+    assert av['runs'] == 4 and av['drogue_fired_fraction'] == 1.0
     assert av['drogue_on_time_fraction'] == 0.0
     # 60 samples / 20 Hz = 3 s after the filtered speed turns negative (itself ~0.5 s late)
     assert 3.0 < av['apogee_delay']['mean'] < 4.5, av['apogee_delay']

@@ -36,18 +36,26 @@ def _failed(spec, index, exc):
     return row
 
 
-def execute(config, spec, indices, on_row, workers=1, scheduler=None, connect_timeout=30.0):
-    """Run ``indices`` of ``spec`` on ``config``; see the module docstring."""
+def execute(config, spec, indices, on_row, workers=1, scheduler=None, connect_timeout=30.0,
+            client=None):
+    """
+    Run ``indices`` of ``spec`` on ``config``; see the module docstring.
+
+    ``client``: an already connected ``distributed.Client`` to use (left open).
+    """
     indices = list(indices)
     if not indices:
         return 0
-    if scheduler is None and workers == 0:
+    if client is None and scheduler is None and workers == 0:
         for i in indices:
             on_row(run_index(config, spec, i))
         return len(indices)
     from distributed import as_completed, Client, LocalCluster
     cluster = None
-    if scheduler is not None:
+    own = client is None
+    if client is not None:
+        pass
+    elif scheduler is not None:
         client = Client(scheduler, timeout=connect_timeout)
     else:
         cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
@@ -72,7 +80,8 @@ def execute(config, spec, indices, on_row, workers=1, scheduler=None, connect_ti
     finally:
         for f in futures:
             f.cancel()
-        client.close()
+        if own:
+            client.close()
         if cluster is not None:
             cluster.close()
     return n

@@ -58,7 +58,7 @@ def landing_map(path, rows, ellipses, outline, title, body='vehicle', rings=Fals
     ax.set_title(title)
     ax.set_aspect('equal', adjustable='datalim')
     ax.grid(True, alpha=0.3)
-    ax.legend(loc='best', fontsize=8)
+    ax.legend(loc='upper right', fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -131,7 +131,7 @@ def flight_plots(directory, samples, events, ground_height, title):
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         if len(curves) > 1:
-            ax.legend(fontsize=7, loc='best')
+            ax.legend(fontsize=7, loc='upper right')
 
     paths = []
     for name, label, curves in panels:

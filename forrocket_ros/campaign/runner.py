@@ -101,6 +101,12 @@ class _Recorder:
         self.at = {}            # event key -> (t, height_agl, airspeed, lat, lon, east, north)
         self.ground = flight.model.ground_height
         self.refused = 0
+        self.deployed = set()
+        self.opened = set()
+
+    def under_canopy(self):
+        """Return True while every deployed canopy is fully open (and one is)."""
+        return bool(self.opened) and self.deployed <= self.opened
 
     def sample(self, events=()):
         f = self.flight
@@ -108,6 +114,10 @@ class _Recorder:
         if d.mach > self.best_mach:
             self.best_mach = d.mach
         for ev in events:
+            if ev.name == 'deploy':
+                self.deployed.add(ev.detail)
+            elif ev.name == 'open':
+                self.opened.add(ev.detail)
             key = ev.name if ev.name not in ('deploy', 'open') else f'{ev.name}:{ev.detail}'
             if key not in self.at:
                 self.at[key] = self._where(d, ev.t, ev.height)
@@ -123,10 +133,29 @@ class _Recorder:
                 east, north)
 
 
-def _fly_bare(flight, rec, interval):
-    """Step the Flight as the batch ``flight`` command does (samples and events)."""
-    n = 0
+def _fly_bare(flight, rec, interval, n=0):
+    """
+    Step the Flight as the batch ``flight`` command does: samples and events.
+
+    The samples every ``interval`` (on the grid ``n * interval``) only serve the maximum
+    Mach number; while every deployed canopy is fully open they are skipped and the flight
+    jumps from event to event (the next deployment, the landing). Under open canopies the
+    vehicle sinks at about its terminal speed, which falls as the air thickens while the
+    speed of sound rises, so its Mach number is largest at the 'open' event, which is
+    sampled: the result equals ``flight``'s, at a fraction of the cost of the descent.
+    """
+    horizon = flight.config.solver.end_time
     while not (flight.landed or flight.ended):
+        if rec.under_canopy():
+            ahead = flight.peek_events(horizon)
+            ahead = [ev for ev in ahead if ev.t > flight.t]
+            if not ahead:
+                rec.sample(flight.advance_to(max(horizon, flight.t)))
+                continue
+            rec.sample(flight.advance_to(ahead[0].t))
+            while (n + 1) * interval <= flight.t:
+                n += 1
+            continue
         n += 1
         target = n * interval
         for ev in flight.peek_events(target):
@@ -158,7 +187,7 @@ def _fly_avionics(config, inputs, avionics_cls, options, rec_holder, interval):
     n = 1
     while not (flight.landed or flight.ended):
         if getattr(avi, 'finished', False):
-            _fly_bare_from(flight, rec, interval, n)
+            _fly_bare(flight, rec, interval, n - 1)
             break
         t_grid = n * interval
         t_next = min(sim.next_time(), t_grid)
@@ -170,16 +199,6 @@ def _fly_avionics(config, inputs, avionics_cls, options, rec_holder, interval):
             rec.sample()
             n += 1
     return flight, rec, avi
-
-
-def _fly_bare_from(flight, rec, interval, n):
-    while not (flight.landed or flight.ended):
-        target = n * interval
-        for ev in flight.peek_events(target):
-            if ev.t > flight.t:
-                rec.sample(flight.advance_to(ev.t))
-        rec.sample(flight.advance_to(target))
-        n += 1
 
 
 def _handle(sim, rec, avi, outputs, event_type):
