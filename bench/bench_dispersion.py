@@ -2,7 +2,7 @@
 Benchmark of dispersion campaigns: flights per second per worker, and 1 vs 2 workers.
 
 1. One run in this process (``campaign.runner.run_one``, pad to landing, no trajectory
-   output): the bundled rocket and the ForRocket sample (its 100 s cap lifted to 1000 s),
+   output; beside it the ``flight`` command's own loop ``cli.batch.fly``): the bundled rocket and the ForRocket sample (its 100 s cap lifted to 1000 s),
    bare (canopies on their own triggers) and, for the bundled rocket, with the example
    avionics in the loop (barometer 50 Hz). CPU seconds per flight (the process's own time:
    less sensitive to other load) and wall seconds, minimum and median of ``--repeat``.
@@ -90,6 +90,18 @@ def main():
     print(f'load average {os.getloadavg()[0]:.2f} (2 cores)')
     print(f'one run in process, {args.repeat} repeats [s per flight]: cpu min / median, '
           'wall min / median')
+    from forrocket_ros.cli.batch import fly
+    for label, cfg in (('bundled rocket, `flight` loop', bundled),
+                       ('ForRocket sample, `flight` loop', sample)):
+        cpu, wall = [], []
+        for _ in range(args.repeat):
+            w0, c0 = time.perf_counter(), time.process_time()
+            fly(cfg)
+            cpu.append(time.process_time() - c0)
+            wall.append(time.perf_counter() - w0)
+        print(f'  {label:<34} cpu {min(cpu):.3f} / {statistics.median(cpu):.3f}  wall '
+              f'{min(wall):.3f} / {statistics.median(wall):.3f}  (the baseline: samples '
+              'every 0.1 s to landing)')
     for label, cfg, spec in (('bundled rocket, bare', bundled, bare),
                              ('ForRocket sample, bare', sample, bare),
                              ('bundled rocket, example avionics', bundled, avionics)):
