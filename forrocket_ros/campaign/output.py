@@ -129,9 +129,9 @@ def write_kml(path, name, pad, rows, ellipses, outline, body='vehicle', ground=0
     """
     Write the landing map as KML: the pad, one point per landed run, the ellipses.
 
-    ``pad`` (lat, lon) [deg], ``ground`` its ellipsoid height [m]; ``ellipses`` {mode: ellipse dict}; ``outline(ell, k)`` returns
-    the k-sigma outline as (east, north) [m]. Points are clamped to the ground
-    (altitudeMode clampToGround).
+    ``pad`` (lat, lon) [deg], ``ground`` its ellipsoid height [m]; ``ellipses`` {mode:
+    ellipse dict}; ``outline(ell, k)`` returns the k-sigma outline as (east, north) [m].
+    Points and lines are clamped to the ground (KML's default altitude mode).
     """
     out = ['<?xml version="1.0" encoding="UTF-8"?>\n<kml xmlns="http://www.opengis.net/kml/2.2">'
            f'<Document><name>{escape(name)}</name>']
