@@ -4,8 +4,9 @@ Benchmark of dispersion campaigns: flights per second per worker, and 1 vs 2 wor
 1. One run in this process (``campaign.runner.run_one``, pad to landing, no trajectory
    output; beside it the ``flight`` command's own loop ``cli.batch.fly``): the bundled
    rocket and the ForRocket sample (its 100 s cap lifted to 1000 s), bare (canopies on
-   their own triggers) and, for the bundled rocket, with the example avionics in the loop (barometer 50 Hz). CPU seconds per flight (the process's own time:
-   less sensitive to other load) and wall seconds, minimum and median of ``--repeat``.
+   their own triggers) and, for the bundled rocket, with the example avionics in the loop
+   (barometer 50 Hz). CPU seconds per flight (the process's own time: less sensitive to
+   other load) and wall seconds, minimum and median of ``--repeat``.
 2. A Monte Carlo campaign of ``--runs`` bundled-rocket flights on a ``distributed``
    LocalCluster of 1 and of 2 worker processes (cluster started before the clock), wall
    time from the first submit to the last row: flights/s and flights/s per worker.
