@@ -380,3 +380,22 @@ def test_flight_plot_writes_pngs(tmp_path):
     for n in names:
         data = (tmp_path / 'plots' / n).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10000
+
+
+# ------------------------------------------------------------------ as ros2 run finds it
+
+def test_installed_dispersion_executable(sim_install, ros_env, tmp_path):
+    """The colcon-installed ``dispersion`` (what ``ros2 run forrocket_ros dispersion`` runs)."""
+    from conftest import executable
+    exe = executable(sim_install, 'dispersion')
+    assert exe.is_file() and os.access(exe, os.X_OK)
+    rocket = small_rocket(tmp_path, {'kind': 'wind_grid', 'wind_grid': {
+        'speeds': [4.0], 'directions_deg': [0.0, 180.0]}})
+    p = subprocess.run([str(exe), str(rocket), '--out', str(tmp_path / 'out'), '--workers', '0'],
+                       env=ros_env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    rows = rows_of(tmp_path / 'out')
+    assert [r['status'] for r in rows] == ['ok', 'ok']
+    # a north wind (from 0 deg) carries the vehicle south, a south wind north
+    assert float(rows[0]['vehicle_landing_north']) < float(rows[1]['vehicle_landing_north'])
+    assert 'Dispersion of' in p.stdout

@@ -18,7 +18,7 @@ gives the same rows either way. Writes into DIR (docs/DISPERSION.md has every co
 - ``landing.kml``, ``landing_map.png``, ``apogee_histogram.png``.
 
 Exit status: 0 done, 2 bad input (the message names the key and value), 1 other failure,
-130 interrupted (rows kept; rerun with ``--resume``).
+130 interrupted by SIGINT or SIGTERM (rows kept; rerun with ``--resume``).
 """
 import argparse
 import json
@@ -153,6 +153,20 @@ def _clean(x):
     return x
 
 
+def _interruptible():
+    """Make SIGINT (also when inherited as ignored) and SIGTERM stop the campaign cleanly."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt(f'signal {signum}')
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, stop)
+
+
 def _parser():
     p = argparse.ArgumentParser(
         prog='dispersion',
@@ -181,6 +195,7 @@ def main(argv=None):
     """Run the dispersion command; return the exit status (see the module docstring)."""
     args = _parser().parse_args(argv)
     out = None
+    _interruptible()
     try:
         if args.workers is not None and not 0 <= args.workers <= 512:
             raise ConfigError('<command line>', '--workers', args.workers, 'must be 0..512')
