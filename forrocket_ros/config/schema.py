@@ -184,6 +184,7 @@ class SimConfig:
     wind: Any                # a forrocket_ros.core.wind model (NoWind, WindTable, PowerLawWind)
     solver: SolverConfig
     sensors_raw: Optional[Mapping] = None
+    faults: Any = None       # the ``faults:`` plan (config.faults.FaultPlan) or None: none
 
     @cached_property
     def sensors(self):

@@ -8,6 +8,7 @@ from collections.abc import Mapping
 import math
 from pathlib import Path
 
+from forrocket_ros.config.faults import fault_plan_from_mapping
 from forrocket_ros.config.reading import (_is_number, _REQUIRED, check_engine, check_vehicle,
                                           check_x_cp, constant_table, proportional_mass_flow,
                                           read_csv, Section)
@@ -49,9 +50,11 @@ def config_from_mapping(data, source='<mapping>', base_dir='.'):
     sensors_raw = top.raw('sensors', None)
     if sensors_raw is not None and not isinstance(sensors_raw, Mapping):
         raise top.error('sensors', sensors_raw, 'expected a mapping')
+    faults = fault_plan_from_mapping(top.raw('faults', None), source, 'faults',
+                                     canopies=recovery.names())
     top.finish()
     return SimConfig(source, name, launch, vehicle, engine, recovery, wind, solver,
-                     sensors_raw)
+                     sensors_raw, faults)
 
 
 def _yaml_launch(s):

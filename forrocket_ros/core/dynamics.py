@@ -69,12 +69,15 @@ class Mode:
     of deployed canopies ``(name, t_deploy, t_inflate, t_full, cd_s, t_release)`` [s, m^2];
     ``fixed``: the Earth-fixed pose ``(r_ecef, C^BE)`` for kind 'fixed'; ``landed``;
     the propellant budget: ``prop_m0`` [kg] left at ``prop_t0`` [s], when the table's
-    cumulative burnt mass was ``prop_base`` [kg].
+    cumulative burnt mass was ``prop_base`` [kg]. Faults (``config.faults``):
+    ``thrust_scale`` [-] multiplies the vacuum thrust; ``t_dir`` replaces the configured
+    thrust direction (body FRD unit vector) when not None.
     A Mode is never changed once a segment of flight uses it: changes make a copy.
     """
 
     __slots__ = ('kind', 't_ign', 'burning', 'throttle', 'apogee', 'canopies', 'fixed',
-                 'burned_out', 'landed', 'prop_t0', 'prop_m0', 'prop_base')
+                 'burned_out', 'landed', 'prop_t0', 'prop_m0', 'prop_base', 'thrust_scale',
+                 't_dir')
 
     def __init__(self, kind, fixed=None):
         """Create a mode of the given kind (see the class docstring)."""
@@ -90,6 +93,8 @@ class Mode:
         self.prop_t0 = 0.0
         self.prop_m0 = 0.0
         self.prop_base = 0.0
+        self.thrust_scale = 1.0     # fault: vacuum thrust factor (mass flow unchanged) [-]
+        self.t_dir = None           # fault: thrust direction, body FRD unit vector (None: config)
 
     def copy(self):
         """Return an independent Mode with the same fields (all of them immutable values)."""
@@ -324,7 +329,7 @@ class VehicleModel:
             return 0.0, 0.0
         tb = t - mode.t_ign
         thr = mode.throttle
-        thrust = thr * self.thrust_t(tb) - pressure * self.a_e
+        thrust = thr * mode.thrust_scale * self.thrust_t(tb) - pressure * self.a_e
         return (thrust if thrust > 0.0 else 0.0), thr * self.mdot_t(tb)
 
     def mass_properties(self, t, mode, propellant):
@@ -397,7 +402,7 @@ class VehicleModel:
         if mode.burning:
             tb = t - mode.t_ign
             thr = mode.throttle
-            thrust = thr * self.thrust_t(tb) - pa * self.a_e
+            thrust = thr * mode.thrust_scale * self.thrust_t(tb) - pa * self.a_e
             if thrust < 0.0:
                 thrust = 0.0
             mdot = thr * self.mdot_t(tb)
@@ -420,7 +425,7 @@ class VehicleModel:
         fax = -qs * ca
         fay = qs * cna * beta
         faz = -qs * cna * alpha
-        tdx, tdy, tdz = self.t_dir
+        tdx, tdy, tdz = self.t_dir if mode.t_dir is None else mode.t_dir
         ftx = thrust * tdx
         fty = thrust * tdy
         ftz = thrust * tdz
@@ -537,7 +542,8 @@ class VehicleModel:
         gx, gy, gz = self.gravity(xe, ye, ze)
         w2 = OMEGA_E * OMEGA_E
         ge = (gx + w2 * xe, gy + w2 * ye, gz)
-        f_axial = thrust * self.t_dir[0] - qdyn * self.S * ca
+        f_axial = thrust * (self.t_dir if mode.t_dir is None else mode.t_dir)[0] - \
+            qdyn * self.S * ca
         force = f_axial + mass * (ge[0] * u0 + ge[1] * u1 + ge[2] * u2)
         friction = self.rail_friction * mass * math.sqrt(gx * gx + gy * gy + gz * gz)
         force -= friction

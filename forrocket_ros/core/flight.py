@@ -189,6 +189,9 @@ class Flight:
         self._cache_view = None
         self._c_enu_e = mat_mul(_NED_TO_ENU, self.model.c_ne_pad)   # pad ENU <- ECEF
         self.nsteps = 0
+        self._canopy_faults = {}    # canopy name -> {'fail', 'delay', 'fraction', 'line_break'}
+        self._engine_fault = {'thrust_scale': 1.0, 't_dir': None, 'ignition_delay': 0.0,
+                              'hang_fire': False}
 
     # ------------------------------------------------------------------ public API
 
@@ -260,9 +263,16 @@ class Flight:
         seg = self._segment_at(self.t)
         if seg.mode.kind != 'fixed' or seg.mode.t_ign is not None or self.phase != 'pad':
             raise CommandError('launch', None, f'not on the pad (phase {self.phase!r})')
+        if self._engine_fault['hang_fire']:
+            raise CommandError('launch', None, 'launched already; the ignition is delayed')
         self._truncate()
         ev = Event('launch', self.t, self.model.pad_llh[2], 'command')
         self._emit(ev, None)
+        if self._engine_fault['ignition_delay'] > 0.0:      # fault: delayed ignition
+            self._engine_fault['hang_fire'] = True
+            self._ignition_time = self.t + self._engine_fault['ignition_delay']
+            self._segments[-1].t1 = self._ignition_time
+            return
         self._ignite(self.t)
 
     def deploy(self, canopy):
@@ -328,6 +338,107 @@ class Flight:
     def detail(self):
         """Return the dynamics.Detail (all derived quantities) at the current time."""
         return self._detail()
+
+    # ------------------------------------------------------------------ fault hooks
+    # (config.faults; simulation.faults.FaultRunner calls them at the trigger time, self.t)
+
+    def note(self, name, detail='', value=math.nan):
+        """Record an Event ``name`` at the current time (a fault injected or cleared)."""
+        self._emit(Event(name, self.t, self._detail().height, detail, value), None)
+
+    def canopy_fault(self, canopy, kind, value=None):
+        """
+        Make a canopy go wrong: 'fail' (deploys, never inflates), 'late' (inflation ``value``
+        [s] later), 'partial' (``value`` = fraction of its Cd*S), 'line_break' (lost: now if
+        it is out, else when fully inflated).
+
+        CommandError: unknown canopy, landed, or (fail/late/partial) already deployed.
+        """
+        if canopy not in self._canopy_cfg:
+            raise CommandError('fault', canopy,
+                               f'unknown canopy (known: {", ".join(self.canopies) or "none"})')
+        if self.phase == 'landed' or self.ended:
+            raise CommandError('fault', canopy, 'the flight is over')
+        seg = self._segment_at(self.t)
+        out = [c for c in seg.mode.canopies if c[0] == canopy]
+        fault = self._canopy_faults.setdefault(canopy, {})
+        if kind == 'line_break':
+            if not out:
+                fault['line_break'] = True
+                return
+            if out[0][5] <= self.t:
+                raise CommandError('fault', canopy, 'already released')
+            y = self._truncate()
+            mode = seg.mode.copy()
+            mode.canopies = tuple(c[:5] + (self.t,) if c[0] == canopy else c
+                                  for c in mode.canopies)
+            self._restart(self.t, y, mode, seg.mode)
+            return
+        if out:
+            raise CommandError('fault', canopy, f'{kind}: already deployed at '
+                                                f't = {out[0][1]:.3f} s')
+        if kind == 'fail':
+            fault['fail'] = True
+        elif kind == 'late':
+            fault['delay'] = fault.get('delay', 0.0) + float(value)
+        elif kind == 'partial':
+            fault['fraction'] = float(value)
+        else:
+            raise CommandError('fault', kind, 'unknown canopy fault')
+
+    def engine_fault(self, kind, value=None):
+        """
+        Make the motor go wrong: 'thrust_scale' (vacuum thrust times ``value``; 1 clears),
+        'early_burnout' (stops now), 'delayed_ignition' (ignition ``value`` [s] later than
+        due), 'misalignment' (``value`` = (ey, ez) [rad] added to the configured
+        misalignment; None clears).
+
+        CommandError: the flight is over, early_burnout while not burning, delayed_ignition
+        after ignition, thrust_scale/misalignment (other than clearing) after burnout.
+        """
+        if self.phase == 'landed' or self.ended:
+            raise CommandError('fault', kind, 'the flight is over')
+        seg = self._segment_at(self.t)
+        mode = seg.mode
+        ef = self._engine_fault
+        if kind == 'delayed_ignition':
+            if mode.t_ign is not None or self.phase != 'pad':
+                raise CommandError('fault', kind, 'the motor has ignited already')
+            ef['ignition_delay'] += float(value)
+            if self._ignition_time is not None:
+                self._truncate()
+                self._ignition_time += float(value)
+                self._segments[-1].t1 = self._ignition_time
+            return
+        if kind == 'early_burnout':
+            if not mode.burning or self.phase == 'pad':
+                raise CommandError('fault', kind, 'the engine is not burning')
+            y = self._truncate()
+            d = self._detail_of(self.t, y, mode)
+            new = self._burnout(mode, self.t)
+            self._add_pending(Event('burnout', self.t, d.height, 'fault', self._speed(d)), new)
+            self._emit_pending_now()
+            self._restart(self.t, y, new, mode)
+            return
+        if kind == 'thrust_scale':
+            field, v, clearing = 'thrust_scale', float(value), float(value) == 1.0
+        elif kind == 'misalignment':
+            clearing = value is None
+            field, v = 't_dir', None
+            if value is not None:
+                eng = self.config.engine
+                ey, ez = eng.misalignment_y + value[0], eng.misalignment_z + value[1]
+                v = (math.cos(ey) * math.cos(ez), math.cos(ey) * math.sin(ez), -math.sin(ey))
+        else:
+            raise CommandError('fault', kind, 'unknown engine fault')
+        if mode.burned_out and not clearing:
+            raise CommandError('fault', kind, 'the engine has burnt out')
+        ef[field] = v
+        if mode.burning and self.phase != 'pad':
+            y = self._truncate()
+            new = mode.copy()
+            setattr(new, field, v)
+            self._restart(self.t, y, new, mode)
 
     # ------------------------------------------------------------------ internals
 
@@ -448,6 +559,8 @@ class Flight:
         mode.burning = True
         mode.prop_m0 = self.model.m_prop0
         mode.prop_t0 = t
+        mode.thrust_scale = self._engine_fault['thrust_scale']
+        mode.t_dir = self._engine_fault['t_dir']
         seg = self._segments[-1]
         seg.t1 = t
         self._add_pending(Event('ignition', t, self.model.pad_llh[2]), mode)
@@ -649,11 +762,21 @@ class Flight:
         c = self._canopy_cfg[name]
         t_inf = td + c.ejection_delay
         t_full = t_inf + c.inflation_time
+        cd_s, t_rel = c.cd_s, math.inf
+        fault = self._canopy_faults.get(name)
+        if fault:                                   # fault hooks (canopy_fault)
+            if fault.get('fail'):
+                t_inf = t_full = math.inf
+            t_inf += fault.get('delay', 0.0)
+            t_full += fault.get('delay', 0.0)
+            cd_s *= fault.get('fraction', 1.0)
+            if fault.get('line_break'):
+                t_rel = t_full
         canopies = mode.canopies
         if c.mode == 'replace':
             canopies = tuple(k[:5] + (min(k[5], t_inf),) for k in canopies)
         new = mode.copy()
-        new.canopies = canopies + ((name, td, t_inf, t_full, c.cd_s, math.inf),)
+        new.canopies = canopies + ((name, td, t_inf, t_full, cd_s, t_rel),)
         return new
 
     def _check_open(self, t, mode, height):

@@ -38,9 +38,13 @@ from dataclasses import dataclass
 import functools
 from typing import Any, NamedTuple, Optional
 
+from forrocket_ros.config.faults import fault_from_mapping
 from forrocket_ros.core.flight import Flight
 from forrocket_ros.core.state import Event
+from forrocket_ros.errors import CommandError, ConfigError
 from forrocket_ros.sensors import SensorSuite
+from forrocket_ros.sensors.faults import SensorFaults
+from forrocket_ros.simulation.faults import draw_plan, FaultRunner
 import numpy
 
 TIME_EPS = 1e-9   # [s] tolerance when comparing a schedule time with the requested end time
@@ -84,9 +88,12 @@ class Simulation:
     identical. ``ignition_time`` [s of flight time]: when the motor lights by itself; None
     waits on the pad for :meth:`launch`; omitted: the config's own setting.
     ``truth_rate`` / ``iip_rate`` [Hz]: truth and impact-point output rates (0 disables).
+    ``faults``: the fault plan (``config.faults.FaultPlan``; default the config's ``faults:``),
+    drawn once with ``seed`` (``simulation.faults.draw_plan``) and replayed after every reset.
     """
 
-    def __init__(self, config, seed=0, ignition_time=_DEFAULT, truth_rate=50.0, iip_rate=2.0):
+    def __init__(self, config, seed=0, ignition_time=_DEFAULT, truth_rate=50.0, iip_rate=2.0,
+                 faults=_DEFAULT):
         for name, rate in (('truth_rate', truth_rate), ('iip_rate', iip_rate)):
             if not 0.0 <= float(rate) < float('inf'):
                 raise ValueError(f'{name} = {rate!r}: must be a finite rate >= 0 [Hz]')
@@ -99,6 +106,13 @@ class Simulation:
         self.resets = 0
         self._pending = []
         self.sensors = SensorSuite(config.sensors, numpy.random.default_rng(seed))
+        plan = getattr(config, 'faults', None) if faults is _DEFAULT else faults
+        self.sensor_faults = SensorFaults()
+        enabled = [t for t, m in (('accel', self.sensors.imu), ('gyro', self.sensors.imu),
+                                  ('baro', self.sensors.baro), ('gnss', self.sensors.gnss),
+                                  ('mag', self.sensors.mag)) if m is not None]
+        self.faults = FaultRunner(draw_plan(plan, seed or 0), seed or 0, self.sensor_faults,
+                                  enabled)
         self._start_flight()
 
     # -------------------------------------------------------------------------- state
@@ -114,6 +128,8 @@ class Simulation:
         self._next_iip = 0.0 if self.iip_rate > 0.0 else float('inf')
         self._truth = None
         self._next_sensor = self.sensors.next_time()
+        self.faults.start(self.flight)
+        self._next_fault = self.faults.next_time()
 
     @property
     def t(self):
@@ -173,20 +189,26 @@ class Simulation:
         epoch = self.epoch
         t_end = t - epoch
         new_output = _new_output
+        faults = self.faults
+        layer = self.sensor_faults
         while True:
             t_sensor = self._next_sensor
-            t_next = min(t_sensor, self._next_truth, self._next_iip)
+            t_next = min(t_sensor, self._next_truth, self._next_iip, self._next_fault)
             if t_next > t_end + TIME_EPS:
                 break
             if t_next > flight.t:
                 flight.advance_to(t_next)
-                if len(events) > self._n_events:
-                    self._drain_events(out)
+            faults.update()         # (fault triggers due now: their events come next)
+            self._next_fault = faults.next_time()
+            if len(events) > self._n_events:
+                self._drain_events(out)
             truth = None
             if t_sensor <= t_next:
                 # the sensors read a LazyTruth: the full Truth is built only if one needs it
                 for s in sensors.sample(flight.truth_view()):
-                    out.append(new_output((epoch + s.t, s)))
+                    s = layer.apply(s)
+                    if s is not None:
+                        out.append(new_output((epoch + s.t, s)))
                 self._next_sensor = sensors.next_time()
                 if not self._next_sensor > t_sensor:
                     raise RuntimeError(
@@ -202,6 +224,8 @@ class Simulation:
                 self._next_iip = self._k_iip / self.iip_rate
         if t_end > flight.t:
             flight.advance_to(t_end)
+            faults.update()
+            self._next_fault = faults.next_time()
             self._drain_events(out)
         return out
 
@@ -234,6 +258,32 @@ class Simulation:
     def set_throttle(self, fraction):
         """Set the throttle fraction [0..1] (``CommandError`` if refused)."""
         self.flight.set_throttle(fraction)
+
+    def inject_fault(self, spec):
+        """
+        A run-time fault command; return a short text of what was done.
+
+        ``spec``: a mapping as one ``faults:`` entry (started now unless it has a trigger),
+        ``{'fire': id}`` (start an armed command-triggered fault) or ``{'clear': id}``.
+        ``CommandError`` (nothing changed) for an unknown, malformed or impossible fault.
+        Its events come out of the next :meth:`advance_to`.
+        """
+        if isinstance(spec, dict) and set(spec) in ({'fire'}, {'clear'}):
+            (verb, fid), = spec.items()
+            if not isinstance(fid, str):
+                raise CommandError('fault', fid, f'{verb}: expected a fault id')
+            if verb == 'fire':
+                self.faults.fire(fid)
+            else:
+                self.faults.clear(fid)
+            return f'{verb} {fid}'
+        try:
+            fault = fault_from_mapping(spec, '<fault command>', 'fault', self.canopies,
+                                       default_id=f'cmd{len(self.faults.ids)}')
+        except ConfigError as exc:
+            raise CommandError('fault', exc.value, f'{exc.key}: {exc.reason}') from None
+        self.faults.inject(fault)
+        return f'{fault.id}: {fault.describe()}'
 
     def reset(self):
         """
