@@ -18,3 +18,6 @@ avionics:
     ground_delay: 100         # newest pad readings left out of it
     process_noise: 200.0      # [m^2/s^3] Kalman white-acceleration density
     pressure_noise: 1.5       # [Pa] when the message variance is 0
+    backup_time: 32.0         # [s] after launch: drogue by timer if no apogee (0 = off);
+                              # the bundled rocket's apogee is at ~28 s
+    main_backup_time: 0.0     # [s] after the drogue: main by timer (0 = off)

@@ -26,7 +26,14 @@ Example recovery avionics logic, free of ROS: barometer-only apogee detection an
 5. apogee: ``descending_samples`` consecutive filtered vertical speeds below
    ``-descent_speed`` -> deploy the drogue;
 6. main: after apogee, ``main_samples`` consecutive filtered heights below
-   ``main_altitude`` -> deploy the main.
+   ``main_altitude`` -> deploy the main;
+7. fallback timers (0 = off): ``backup_time`` after launch with no apogee detected, deploy
+   the drogue anyway (``apogee_by`` = 'timer'); ``main_backup_time`` after the drogue with
+   no main height confirmed, deploy the main (``main_by`` = 'timer'). They cover a
+   barometer that freezes (stuck: the filtered speed settles at 0 and never confirms the
+   descent, see test_faults_avionics.py) or saturates. Set ``backup_time`` a few seconds
+   after the predicted apogee. The timers run on the readings' stamps; :meth:`tick` runs
+   them from another clock when readings stop altogether (a barometer that is off).
 """
 from collections import deque
 from dataclasses import dataclass, fields
@@ -55,6 +62,8 @@ class AvionicsConfig:
     ground_delay: int = 100           # newest pad readings left out of the reference [-]
     process_noise: float = 200.0      # white acceleration spectral density [m^2/s^3]
     pressure_noise: float = 1.5       # pressure sigma when the message gives none [Pa]
+    backup_time: float = 0.0          # fallback: drogue this long after launch [s] (0 = off)
+    main_backup_time: float = 0.0     # fallback: main this long after the drogue [s] (0 = off)
 
     def __post_init__(self):
         """Validate: raise ValueError naming the field and the value."""
@@ -73,7 +82,8 @@ class AvionicsConfig:
                 raise ValueError(f'avionics {f.name} = {value!r}: expected a canopy name')
 
 
-_MAY_BE_ZERO = ('lockout_time', 'descent_speed', 'lockout_hold')
+_MAY_BE_ZERO = ('lockout_time', 'descent_speed', 'lockout_hold', 'backup_time',
+                'main_backup_time')
 
 
 class ApogeeDetector:
@@ -108,6 +118,8 @@ class ApogeeDetector:
         self._descending = 0
         self._below_main = 0
         self.rejected = 0
+        self.apogee_by = None        # 'baro' or 'timer' (the fallback)
+        self.main_by = None
 
     def update(self, t, pressure, variance=0.0):
         """Process one reading; return a list of canopy names to deploy now."""
@@ -128,6 +140,31 @@ class ApogeeDetector:
         z = h_abs - self.ground
         self._filter(t, z, r)
         return self._decide(t)
+
+    def tick(self, t):
+        """Run only the fallback timers at time t [s] (no reading); return canopies."""
+        if not math.isfinite(t) or self.state in (PAD, DONE):
+            return []
+        return self._backup(t)
+
+    def _backup(self, t):
+        c = self.config
+        out = []
+        if self.state == ASCENT and c.backup_time > 0.0 and \
+                t >= self.launch_time + c.backup_time:
+            self.state = DESCENT
+            self.apogee_time = t
+            self.apogee_height = self.max_height
+            self.apogee_by = 'timer'
+            if c.drogue_canopy:
+                out.append(c.drogue_canopy)
+        elif self.state == DESCENT and c.main_backup_time > 0.0 and \
+                t >= self.apogee_time + c.main_backup_time:
+            self.state = MAIN if c.main_canopy else DONE
+            self.main_by = 'timer'
+            if c.main_canopy:
+                out.append(c.main_canopy)
+        return out
 
     # ------------------------------------------------------------------ filter
     def _filter(self, t, z, r):
@@ -177,9 +214,11 @@ class ApogeeDetector:
                 self.state = DESCENT
                 self.apogee_time = t
                 self.apogee_height = self.max_height
+                self.apogee_by = 'baro'
                 if c.drogue_canopy:
                     out.append(c.drogue_canopy)
-            return out
+                return out
+            return self._backup(t)
         if self.state == DESCENT:
             if self.height < c.main_altitude and self.vertical_speed < 0.0:
                 self._below_main += 1
@@ -187,6 +226,9 @@ class ApogeeDetector:
                 self._below_main = 0
             if self._below_main >= c.main_samples:
                 self.state = MAIN if c.main_canopy else DONE
+                self.main_by = 'baro'
                 if c.main_canopy:
                     out.append(c.main_canopy)
+                return out
+            return self._backup(t)
         return out

@@ -62,7 +62,7 @@ def _horizontal(d, model):
     return east, north
 
 
-def fly(config, interval=None, end_time=None, trajectory=False):
+def fly(config, interval=None, end_time=None, trajectory=False, faults=None, seed=0):
     """
     Fly ``config`` from the pad to the landing (or the cap); return a BatchResult.
 
@@ -71,6 +71,11 @@ def fly(config, interval=None, end_time=None, trajectory=False):
     The flight is also stopped exactly at every event, so maxima of Mach number and
     acceleration are taken over the samples and the event times (they usually sit at
     burnout or at a deployment); max Q is the located event.
+
+    ``faults``: a fault plan (``config.faults.FaultPlan``; default the config's ``faults:``),
+    drawn with ``seed``; its recovery and motor faults change the flight (a batch flight has
+    no sensors: sensor faults are left out). Fault events are in the summary's ``events``
+    and ``faults``.
     """
     if end_time is not None:
         import dataclasses
@@ -82,6 +87,13 @@ def fly(config, interval=None, end_time=None, trajectory=False):
     ign = config.launch.ignition_time
     flight = Flight(config, ignition_time=0.0 if ign is None else ign)
     model = flight.model
+    plan = config.faults if faults is None else faults
+    runner = None
+    if plan:
+        from forrocket_ros.simulation.faults import draw_plan, FaultRunner
+        runner = FaultRunner(draw_plan(plan, seed), seed, sensors=None)
+        runner.start(flight)
+        runner.update()
     best = {'mach': (-1.0, 0.0), 'accel': (-1.0, 0.0)}
     at_event = {}
     samples = []
@@ -107,11 +119,29 @@ def fly(config, interval=None, end_time=None, trajectory=False):
     while not (flight.landed or flight.ended):
         n += 1
         target = n * interval
+        if runner is not None:
+            _fly_faults(flight, runner, target, sample)
+            continue
         for ev in flight.peek_events(target):
             if ev.t > flight.t:
                 sample(flight.advance_to(ev.t))
         sample(flight.advance_to(target))
     return BatchResult(summary(config, flight, best, at_event, interval), flight, samples)
+
+
+def _fly_faults(flight, runner, target, sample):
+    """Step to ``target`` [s] via every event and fault time (fine steps if altitude-armed)."""
+    while True:
+        t = min(runner.next_time(), flight.t + runner.max_step, target)
+        for ev in flight.peek_events(t):
+            if ev.t > flight.t:
+                sample(flight.advance_to(ev.t))
+                runner.update()
+        if t > flight.t or t == target:
+            sample(flight.advance_to(max(t, flight.t)))
+        runner.update()
+        if t >= target or flight.landed or flight.ended:
+            return
 
 
 def summary(config, flight, best, at_event, interval):
@@ -159,6 +189,8 @@ def summary(config, flight, best, at_event, interval):
         out['landing'].update(where('landing'))
     out['end'] = {'time': la.t if la else flight.t,
                   'reason': 'landing' if la else 'end_time cap'}
+    out['faults'] = [{'event': e.name, 'time': e.t, 'height_agl': e.height - ground,
+                      'detail': e.detail} for e in evs if e.name.startswith('fault')]
     out['events'] = [{'name': e.name, 'time': e.t, 'height': e.height, 'detail': e.detail,
                       'value': None if e.value != e.value else e.value} for e in evs]
     return out
@@ -196,6 +228,9 @@ def format_summary(s):
         if 'downrange' in ap:
             text += f", {ap['downrange']:.0f} m downrange"
         line('apogee', text)
+    for f in s.get('faults', ()):
+        line(f['event'].replace('_', ' '), f"t = {f['time']:.2f} s, {f['height_agl']:.0f} m AGL: "
+             f"{f['detail']}")
     for p in s['parachutes']:
         verb = 'deployed' if p['event'] == 'deploy' else 'open'
         line(f"{p['canopy']} {verb}", f"t = {p['time']:.2f} s, {p['height_agl']:.0f} m AGL")

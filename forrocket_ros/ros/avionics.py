@@ -46,6 +46,10 @@ def _node_class():
         'ground_delay': 'newest pad readings left out of the ground reference',
         'process_noise': 'Kalman white-acceleration spectral density [m^2/s^3]',
         'pressure_noise': 'pressure sigma when the message variance is 0 [Pa]',
+        'backup_time': 'fallback timer: deploy the drogue this long after launch if no apogee '
+                       'was detected [s] (0 = off)',
+        'main_backup_time': 'fallback timer: deploy the main this long after the drogue if '
+                            'the main height was not confirmed [s] (0 = off)',
     }
 
     class AvionicsNode(Node):
@@ -88,8 +92,9 @@ def _node_class():
                     f'{det.height:.1f} m, {det.vertical_speed:.1f} m/s (baro)')
                 self._last_state = det.state
             for name in canopies:
+                by = det.main_by if name == det.config.main_canopy else det.apogee_by
                 self.get_logger().info(f'commanding {name!r} at t = {t:.2f} s, '
-                                       f'{det.height:.1f} m above the pad (baro)')
+                                       f'{det.height:.1f} m above the pad ({by})')
                 self.pub.publish(String(data=name))
 
         def on_event(self, msg):
