@@ -310,15 +310,21 @@ def test_partial_inflation_descends_at_the_rate_of_the_fraction(fraction):
     cfg = config_of(data)
     flight, states = fly_to_landing(cfg)
     cd_s = cfg.recovery.canopies[0].cd_s
+    vehicle = cfg.vehicle
     for h in (3000.0, 1500.0, 500.0):
         v, tr = descent_rate(states, h)
-        # terminal rate sqrt(2 m g / (rho CdS f)); gravity from the truth (|g| with the
-        # centrifugal part is within 0.3 % of it anyway). The body's own drag adds to the
-        # canopy's (C_A S ~ 0.004 m^2 against 0.17..0.33 m^2) and the density changes on
-        # the way down (quasi-steady lag): measured within 1.5 % here, asserted at 3 %
         g = math.sqrt(sum(x * x for x in tr.gravity_ned))
-        v_closed = math.sqrt(2.0 * tr.mass * g / (tr.density * cd_s * fraction))
-        assert v == pytest.approx(v_closed, rel=0.03), (h, v, v_closed)
+        # terminal rate sqrt(2 m g / (rho Cd S f)): 2.1 % (f = 0.3) and 1.2 % (0.6) above the
+        # measured rate, because the body's own drag adds to the canopy's. With it (nose
+        # down, alpha ~ 1e-4 rad: C_A,burnout(M) S = 0.0092 m^2) the rest is the quasi-steady
+        # lag of falling into denser air, v / v_t - 1 ~ v_t^2 / (4 g H_rho) <= 0.6 % at
+        # 50 m/s (H_rho ~ 10 km); measured 0.14 .. 0.56 %, asserted within 1 %
+        assert v == pytest.approx(math.sqrt(2.0 * tr.mass * g / (
+            tr.density * cd_s * fraction)), rel=0.025)
+        body = vehicle.ca_burnout(tr.mach) * vehicle.reference_area
+        v_closed = math.sqrt(2.0 * tr.mass * g / (tr.density * (cd_s * fraction + body)))
+        assert v == pytest.approx(v_closed, rel=0.01), (h, v, v_closed)
+        assert v > v_closed        # the lag is always above the terminal rate
 
 
 def test_a_late_canopy_and_a_line_break():
@@ -335,8 +341,10 @@ def test_a_late_canopy_and_a_line_break():
     # the main breaks away as it opens: the landing is at the drogue-only rate
     v, tr = descent_rate(states, cfg.launch.ground_height + 100.0)
     g = math.sqrt(sum(x * x for x in tr.gravity_ned))
-    assert v == pytest.approx(math.sqrt(2.0 * tr.mass * g / (tr.density * drogue.cd_s)),
-                              rel=0.03)
+    body = cfg.vehicle.ca_burnout(tr.mach) * cfg.vehicle.reference_area
+    # drogue + body drag, as in the partial-inflation test (1 %)
+    assert v == pytest.approx(math.sqrt(2.0 * tr.mass * g / (tr.density * (
+        drogue.cd_s + body))), rel=0.01)
 
 
 def test_line_break_after_opening_loses_the_canopy_at_once():
