@@ -38,6 +38,7 @@ import time
 from forrocket_ros.core.state import Event, Truth
 from forrocket_ros.errors import CommandError, ConfigError
 from forrocket_ros.mavlink import encode
+from forrocket_ros.mavlink.failure import inject_failure, MAV_CMD_INJECT_FAILURE
 from forrocket_ros.mavlink.link import Link
 from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
 from pymavlink.dialects.v20 import common as mavlink
@@ -220,7 +221,8 @@ class CommandHandler:
     ignition, 0 disarms (other values DENIED). MISSION_START (300): ignites the motor now;
     DENIED unless armed; FAILED when the flight refuses (not on the pad). A retransmission
     (``confirmation`` > 0) of a command already handled returns the same result again and
-    does nothing. Anything else: UNSUPPORTED.
+    does nothing. INJECT_FAILURE (420): see ``mavlink/failure.py``. Anything else:
+    UNSUPPORTED.
     """
 
     def __init__(self, sim, params, log, counters):
@@ -253,6 +255,8 @@ class CommandHandler:
             result = self._arm(cmd)
         elif cmd.command == MAV_CMD_MISSION_START:
             result = self._launch('MISSION_START')
+        elif cmd.command == MAV_CMD_INJECT_FAILURE:     # mavlink/failure.py
+            result = inject_failure(self.sim, cmd.params, self._log)
         else:
             result = UNSUPPORTED
         self._results[key] = result
