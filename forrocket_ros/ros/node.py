@@ -43,6 +43,7 @@ from std_srvs.srv import Trigger
 MAX_CHUNK_SLEEP = 0.05     # [s] longest single sleep, so stop/parameter changes are prompt
 LATENESS_WARN = 1.0e-3     # [s] diagnostics WARN when p99 lateness exceeds this
 MAVLINK_WALL_BUDGET = 0.05   # [s] longest lockstep wait per step (then the lock is released)
+MAX_FAULT_COMMAND = 4096     # [characters] longest cmd/fault message accepted
 
 
 def _parameter_reason(exc, default, descriptor):
@@ -116,6 +117,7 @@ class SimNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_subscription(String, 'cmd/deploy', self._on_deploy, RELIABLE_QOS)
         self.create_subscription(Float64, 'cmd/throttle', self._on_throttle, RELIABLE_QOS)
+        self.create_subscription(String, 'cmd/fault', self._on_fault, RELIABLE_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._thread = threading.Thread(target=self._run, name='sim-stepping', daemon=True)
         self.get_logger().info(
@@ -275,6 +277,7 @@ class SimNode(Node):
             mav = self._mavlink.counters_snapshot() if self._mavlink is not None else None
             self._counts['dropped_nonfinite'] = self._translator.dropped
             flight_status = self._translator.flight_status(truth)
+            faults_status = self._faults_status()
         self._last_summary = summary
         realtime = mode == 'realtime'
         level = ros_msgs.DIAG_OK
@@ -304,6 +307,7 @@ class SimNode(Node):
             ros_msgs.diagnostic_status('sim: real-time', level, message, timing),
             flight_status,
         ]
+        statuses.append(faults_status)
         if mav is not None:
             bad = mav['lockstep_stalls'] or mav['aborted'] or not mav['connected']
             statuses.append(ros_msgs.diagnostic_status(
@@ -313,7 +317,48 @@ class SimNode(Node):
                 + (', aborted' if mav['aborted'] else ''), sorted(mav.items())))
         self._pub['diagnostics'].publish(ros_msgs.diagnostic_array(sim_t, statuses))
 
+    def _faults_status(self):
+        """Return the 'sim: faults' DiagnosticStatus (call with the lock held)."""
+        runner = self._sim.faults
+        evs = [e.name for e in self._sim.flight.events if e.name.startswith('fault')]
+        active = sorted(runner.active)
+        values = [('active', ', '.join(active) or 'none'),
+                  ('injected', evs.count('fault')), ('cleared', evs.count('fault_cleared')),
+                  ('rejected', evs.count('fault_rejected'))]
+        level = ros_msgs.DIAG_WARN if active else ros_msgs.DIAG_OK
+        return ros_msgs.diagnostic_status(
+            'sim: faults', level, f'{len(active)} active' if active else 'none active', values)
+
     # ------------------------------------------------------------------ commands
+    def _on_fault(self, msg):
+        """
+        cmd/fault: a YAML/JSON mapping, one ``faults:`` entry (docs/FAULTS.md), or
+        ``{fire: ID}`` / ``{clear: ID}``; a refusal is logged and is a 'fault_rejected' event.
+        """
+        text = msg.data
+        try:
+            if len(text) > MAX_FAULT_COMMAND:
+                raise CommandError('fault', f'<{len(text)} characters>',
+                                   f'longer than {MAX_FAULT_COMMAND} characters')
+            import yaml
+            try:
+                spec = yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                raise CommandError('fault', text[:80], f'not YAML: {exc}') from None
+            with self._lock:
+                done = self._sim.inject_fault(spec)
+            self.get_logger().info(f'fault command accepted: {done}')
+        except Exception as exc:   # noqa: BLE001: the node never dies on input
+            reason = exc.reason if isinstance(exc, CommandError) else \
+                f'{type(exc).__name__}: {exc}'
+            self._reject('fault', text[:200], reason)
+            try:
+                with self._lock:
+                    self._sim.flight.note('fault_rejected',
+                                          f'command {text[:100]!r}: {reason}'[:500])
+            except Exception:   # noqa: BLE001
+                pass
+
     def _reject(self, command, value, reason):
         self._counts['rejected_commands'] += 1
         self.get_logger().warning(f'{command} {value!r} rejected: {reason}')

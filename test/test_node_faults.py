@@ -1,0 +1,88 @@
+"""
+End to end: the installed ``sim`` node with a ``faults:`` plan and run-time fault commands.
+
+The vehicle waits on the pad (real time x2; the plan's fault at 10 s of simulation leaves
+DDS discovery 5 s of wall time), so the barometer reads the pad pressure plus
+its noise (1.2 Pa, 1 Pa steps): a stuck reading is visible as exact repetition, and a bias of
+500 Pa as a jump far beyond the noise. The test listens on ``/events``, ``baro/pressure``
+and ``diagnostics`` over DDS and commands on ``cmd/fault`` like any user would.
+"""
+import json
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import String
+from test_node_common import (assert_stops_cleanly, diagnostics_values, Listener, SimProcess,
+                              small_rocket_yaml, stamp_seconds)
+import yaml
+
+pytestmark = pytest.mark.e2e
+EVENTS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def event_records(listener):
+    return [json.loads(m.data) for _, m in listener.messages('events')]
+
+
+def test_fault_plan_and_commands_on_the_node(sim_install, ros_env, tmp_path):
+    path = small_rocket_yaml(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data['faults'] = [{'id': 'plan_stuck', 'target': 'baro', 'kind': 'stuck',
+                       'trigger': {'time': 10.0}, 'duration': 1.0}]
+    path.write_text(yaml.safe_dump(data))
+    listener = Listener('faults_test_listener')
+    listener.subscribe(String, 'events', EVENTS_QOS)
+    listener.subscribe(FluidPressure, 'baro/pressure', qos_profile_sensor_data)
+    listener.subscribe(DiagnosticArray, 'diagnostics', 10)
+    fault = listener.publisher(String, 'cmd/fault')
+    sim = SimProcess(sim_install, ros_env, params={'config': path, 'mode': 'realtime',
+                                                   'real_time_factor': 2.0})
+    try:
+        assert listener.wait_for_subscriber(fault, timeout=30.0), sim.output
+        cleared = listener.wait_for('events', lambda m: '"fault_cleared"' in m.data,
+                                    timeout=30.0)
+        assert cleared is not None, sim.output
+        assert listener.wait_for('baro/pressure', lambda m: stamp_seconds(m) > 11.5,
+                                 timeout=10.0), sim.output
+        held = [m.fluid_pressure for _, m in listener.messages('baro/pressure')
+                if 10.0 - 1e-6 <= stamp_seconds(m) < 11.0 - 1e-6]
+        free = [m.fluid_pressure for _, m in listener.messages('baro/pressure')
+                if stamp_seconds(m) >= 11.0]
+        # 50 Hz for 1 s, one value (best-effort sensor QoS: a loaded listener drops some)
+        assert len(held) >= 10 and len(set(held)) == 1, held
+        assert len(set(free)) > 1                                # noise again after it
+        # run-time commands: accepted, then refused ones (the node lives on)
+        fault.publish(String(data="{id: cmdbias, target: baro, kind: bias, value: 500.0}"))
+        on = listener.wait_for('events', lambda m: 'cmdbias' in m.data, timeout=10.0)
+        assert on is not None, sim.output
+        t_on = json.loads(on.data)['stamp']
+        fault.publish(String(data='{target: lidar, kind: off}'))
+        fault.publish(String(data='[not: a mapping'))
+        fault.publish(String(data='{clear: nothing}'))
+        assert listener.wait_for('events', lambda m: m.data.count('fault_rejected') and
+                                 'nothing' in m.data, timeout=10.0), sim.output
+        rejected = [r for r in event_records(listener) if r['event'] == 'fault_rejected']
+        assert len(rejected) == 3, rejected
+        assert 'fault.target' in rejected[0]['detail']
+        assert 'not YAML' in rejected[1]['detail']
+        assert 'no such active fault' in rejected[2]['detail']
+        assert sim.wait_for_line('fault', timeout=5.0)
+        diag = listener.wait_for('diagnostics', lambda m: (diagnostics_values(
+            m, 'sim: faults') or {}).get('active') == 'cmdbias', timeout=10.0)
+        assert diag is not None, sim.output
+        values = diagnostics_values(diag, 'sim: faults')
+        assert values['rejected'] == '3' and values['cleared'] == '1'
+        before = [m.fluid_pressure for _, m in listener.messages('baro/pressure')
+                  if 11.0 <= stamp_seconds(m) < t_on - 0.05]
+        after = [m.fluid_pressure for _, m in listener.messages('baro/pressure')
+                 if stamp_seconds(m) > t_on + 0.05]
+        assert len(before) > 10 and len(after) > 10
+        mean = sum(after) / len(after) - sum(before) / len(before)
+        assert abs(mean - 500.0) < 2.0, mean      # noise 1.2 Pa: the mean is within 0.5 Pa
+        assert sim.alive()
+    finally:
+        assert_stops_cleanly(sim)
+        listener.close()
