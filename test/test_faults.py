@@ -11,6 +11,7 @@ Tolerances are stated where they are used.
 import dataclasses
 import math
 
+from conftest import REPO
 from forrocket_ros.config.faults import fault_from_mapping, fault_plan_from_mapping
 from forrocket_ros.config.loader import load_config
 from forrocket_ros.config.yaml_reader import config_from_mapping
@@ -23,8 +24,6 @@ from forrocket_ros.simulation.loop import Simulation
 import pymap3d
 import pytest
 import yaml
-
-from conftest import REPO
 
 G0 = 9.80665
 # only the barometer, GNSS and magnetometer (the IMU at 1 kHz would make each run ~10x slower)

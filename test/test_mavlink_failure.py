@@ -16,12 +16,11 @@ from forrocket_ros.config.yaml_reader import config_from_mapping
 from forrocket_ros.mavlink.bridge import BridgeParams, MavlinkBridge
 from forrocket_ros.simulation.loop import Simulation
 import pytest
-
 from test_mavlink_bridge import rocket
 from test_mavlink_link import free_port
 
 os.environ['MAVLINK20'] = '1'
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil  # noqa: E402, I100
 
 mavutil.set_dialect('common')
 mav = mavutil.mavlink

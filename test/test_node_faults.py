@@ -55,7 +55,7 @@ def test_fault_plan_and_commands_on_the_node(sim_install, ros_env, tmp_path):
         assert len(held) >= 10 and len(set(held)) == 1, held
         assert len(set(free)) > 1                                # noise again after it
         # run-time commands: accepted, then refused ones (the node lives on)
-        fault.publish(String(data="{id: cmdbias, target: baro, kind: bias, value: 500.0}"))
+        fault.publish(String(data='{id: cmdbias, target: baro, kind: bias, value: 500.0}'))
         on = listener.wait_for('events', lambda m: 'cmdbias' in m.data, timeout=10.0)
         assert on is not None, sim.output
         t_on = json.loads(on.data)['stamp']

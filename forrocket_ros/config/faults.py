@@ -114,7 +114,7 @@ class Fault:
     (late canopy, delayed ignition); ``fraction`` of Cd*S (partial inflation).
     """
 
-    id: str
+    id: str                  # noqa: A003 (the plan's own word for it)
     target: str
     kind: str
     trigger: Trigger = field(default_factory=Trigger)
@@ -308,4 +308,3 @@ def _sensor_params(s, target, kind):
             raise s.error('max', high, f'must be > min ({low:g} Pa)')
         return {'low': low, 'high': high}
     return {}
-

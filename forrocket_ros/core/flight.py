@@ -348,9 +348,11 @@ class Flight:
 
     def canopy_fault(self, canopy, kind, value=None):
         """
-        Make a canopy go wrong: 'fail' (deploys, never inflates), 'late' (inflation ``value``
-        [s] later), 'partial' (``value`` = fraction of its Cd*S), 'line_break' (lost: now if
-        it is out, else when fully inflated).
+        Make a canopy go wrong (a fault of the plan, applied now).
+
+        ``kind`` 'fail' (deploys, never inflates), 'late' (inflation ``value`` [s] later),
+        'partial' (``value`` = fraction of its Cd*S), 'line_break' (lost: now if it is out,
+        else when fully inflated).
 
         CommandError: unknown canopy, landed, or (fail/late/partial) already deployed.
         """
@@ -388,7 +390,9 @@ class Flight:
 
     def engine_fault(self, kind, value=None):
         """
-        Make the motor go wrong: 'thrust_scale' (vacuum thrust times ``value``; 1 clears),
+        Make the motor go wrong (a fault of the plan, applied now).
+
+        ``kind`` 'thrust_scale' (vacuum thrust times ``value``; 1 clears),
         'early_burnout' (stops now), 'delayed_ignition' (ignition ``value`` [s] later than
         due), 'misalignment' (``value`` = (ey, ez) [rad] added to the configured
         misalignment; None clears).

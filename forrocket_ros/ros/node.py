@@ -332,8 +332,10 @@ class SimNode(Node):
     # ------------------------------------------------------------------ commands
     def _on_fault(self, msg):
         """
-        cmd/fault: a YAML/JSON mapping, one ``faults:`` entry (docs/FAULTS.md), or
-        ``{fire: ID}`` / ``{clear: ID}``; a refusal is logged and is a 'fault_rejected' event.
+        Carry out a cmd/fault message (docs/FAULTS.md).
+
+        A YAML/JSON mapping: one ``faults:`` entry, or ``{fire: ID}`` / ``{clear: ID}``; a
+        refusal is logged and is a 'fault_rejected' event.
         """
         text = msg.data
         try:

@@ -231,7 +231,7 @@ class FaultRunner:
 
     def inject(self, fault):
         """
-        A run-time command: start ``fault`` now, or arm it if it has a trigger.
+        Start ``fault`` now (a run-time command), or arm it if it has a trigger.
 
         A fault with a ``command`` trigger is armed for :meth:`fire`. CommandError (the
         flight unchanged) for an id already used in this flight, or a fault impossible now.

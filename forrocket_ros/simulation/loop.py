@@ -261,7 +261,7 @@ class Simulation:
 
     def inject_fault(self, spec):
         """
-        A run-time fault command; return a short text of what was done.
+        Carry out a run-time fault command; return a short text of what was done.
 
         ``spec``: a mapping as one ``faults:`` entry (started now unless it has a trigger),
         ``{'fire': id}`` (start an armed command-triggered fault) or ``{'clear': id}``.
