@@ -467,3 +467,16 @@ def test_no_plan_costs_nothing_in_the_outputs():
     plain = dataclasses.replace(cfg, faults=None)
     assert run(cfg, 3.0) == run(plain, 3.0)
     assert load_config(None).faults is not None
+
+
+def test_a_fault_can_follow_another_fault():
+    cfg = config_of(rocket(sensors=FAST_SENSORS, faults=[
+        {'id': 'first', 'target': 'baro', 'kind': 'bias', 'value': 10.0,
+         'trigger': {'time': 0.5}, 'duration': 0.2},
+        {'id': 'second', 'target': 'mag', 'kind': 'off',
+         'trigger': {'event': 'fault', 'detail': 'first', 'delay': 0.3}}]))
+    ev = [(e.detail.split(':')[0], e.name, e.t) for e in events(run(cfg, 2.0))
+          if e.name.startswith('fault')]
+    assert [x[:2] for x in ev] == [('first', 'fault'), ('first', 'fault_cleared'),
+                                   ('second', 'fault')]
+    assert ev[2][2] == pytest.approx(0.8, abs=1e-6)

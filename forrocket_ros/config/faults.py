@@ -78,7 +78,8 @@ class Trigger:
     When a fault starts.
 
     ``kind`` 'time': at flight time ``time`` [s since the start or reset]; 'event': ``delay``
-    [s] after the first Event named ``event`` (and, if given, with ``detail``, e.g. a canopy);
+    [s] after the first Event named ``event`` (and, if given, with ``detail``: a canopy, or
+    for 'fault' events the fault's id);
     'altitude': when the height above ground crosses ``altitude`` [m] in ``direction``;
     'command': armed, started by a run-time command naming the fault's id.
     """

@@ -150,8 +150,9 @@ class FaultRunner:
             for ev in flight.events[self._seen:]:
                 for f in list(self._by_event):
                     trig = f.trigger
-                    if ev.name == trig.event and (not trig.detail or trig.detail == ev.detail) \
-                            and not (ev.name == 'fault' and ev.detail.startswith(f.id + ':')):
+                    detail = ev.detail.split(':')[0] if ev.name == 'fault' else ev.detail
+                    if ev.name == trig.event and (not trig.detail or trig.detail == detail) \
+                            and not (ev.name == 'fault' and detail == f.id):
                         self._by_event.remove(f)
                         self._schedule(max(ev.t + trig.delay, t), f, trig.describe())
         self._seen = len(flight.events)
@@ -181,7 +182,6 @@ class FaultRunner:
                 self._activate(f, cause)
             except CommandError as exc:
                 self.flight.note('fault_rejected', f'{f.id}: {f.describe()}: {exc.reason}')
-        self._seen = len(flight.events)
         self._refresh()
 
     # ------------------------------------------------------------------ faults
@@ -226,7 +226,6 @@ class FaultRunner:
         del self.active[fault_id]
         self._ends.pop(fault_id, None)
         self.flight.note('fault_cleared', f'{fault_id}: {f.describe()} ({why})')
-        self._seen = len(self.flight.events)
         self._refresh()
 
     def inject(self, fault):
@@ -246,7 +245,6 @@ class FaultRunner:
             self.ids.add(fault.id)
         else:
             self._arm(fault)
-        self._seen = len(self.flight.events)
         self._refresh()
 
     def fire(self, fault_id):
@@ -257,7 +255,6 @@ class FaultRunner:
             raise CommandError('fault', fault_id, f'no fault armed for a command (armed: {armed})')
         self._activate(f, 'command')
         del self._by_command[fault_id]
-        self._seen = len(self.flight.events)
         self._refresh()
 
     def clear_target(self, target, why='command'):
