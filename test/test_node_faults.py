@@ -86,3 +86,37 @@ def test_fault_plan_and_commands_on_the_node(sim_install, ros_env, tmp_path):
     finally:
         assert_stops_cleanly(sim)
         listener.close()
+
+
+def test_avionics_timer_backup_fires_with_the_barometer_off(sim_install, ros_env, tmp_path):
+    # the barometer goes off at 100 m on the way up (after the avionics saw the launch): no
+    # more readings, so only the avionics' clock-driven fallback (tick on /clock) can act
+    path = small_rocket_yaml(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data['faults'] = [{'id': 'baro_dead', 'target': 'baro', 'kind': 'off',
+                       'trigger': {'altitude': 100.0, 'direction': 'ascending'}}]
+    path.write_text(yaml.safe_dump(data))
+    listener = Listener('faults_avionics_listener')
+    listener.subscribe(String, 'events', EVENTS_QOS)
+    sim = SimProcess(sim_install, ros_env, params={'config': path, 'mode': 'realtime',
+                                                   'real_time_factor': 4.0,
+                                                   'launch_delay': 4.0})
+    avionics = SimProcess(sim_install, ros_env, name='avionics',
+                          params={'use_sim_time': 'true', 'backup_time': 8.0,
+                                  'main_altitude': 300.0})
+    try:
+        deploy = listener.wait_for('events', lambda m: '"deploy"' in m.data, timeout=60.0)
+        assert deploy is not None, sim.output + avionics.output
+        records = {r['event']: r for r in event_records(listener)}
+        assert 'baro_dead' in records['fault']['detail']
+        launch_seen = avionics.wait_for_line('pad -> ascent', timeout=5.0)
+        assert launch_seen, avionics.output
+        assert avionics.wait_for_line("commanding 'drogue'", timeout=5.0).endswith(
+            '(timer, no reading)'), avionics.output
+        # launch detected at ~20 m, ~0.3 s after ignition at 4 s: the drogue ~8 s later
+        assert 12.0 <= records['deploy']['t'] <= 13.5, records['deploy']
+        assert records['deploy']['detail'] == 'drogue'
+    finally:
+        assert_stops_cleanly(avionics)
+        assert_stops_cleanly(sim)
+        listener.close()

@@ -73,6 +73,10 @@ def _node_class():
             self.create_subscription(FluidPressure, 'baro/pressure', self.on_pressure,
                                      qos_profile_sensor_data)
             self.create_subscription(String, 'events', self.on_event, events_qos)
+            if self.get_parameter('use_sim_time').value:
+                # the fallback timers also run without readings (a barometer that is off),
+                # on the simulation clock the stamps use (never on wall time)
+                self.create_timer(0.1, self.on_tick)
             self._last_state = self.detector.state
             self.get_logger().info(
                 f'armed on the pad: drogue {values["drogue_canopy"]!r} at apogee, main '
@@ -96,6 +100,16 @@ def _node_class():
                 self.get_logger().info(f'commanding {name!r} at t = {t:.2f} s, '
                                        f'{det.height:.1f} m above the pad ({by})')
                 self.pub.publish(String(data=name))
+
+        def on_tick(self):
+            t = self.get_clock().now().nanoseconds * 1e-9
+            if t <= 0.0:
+                return                  # no /clock yet
+            for name in self.detector.tick(t):
+                self.get_logger().info(f'commanding {name!r} at t = {t:.2f} s (timer, no '
+                                       'reading)')
+                self.pub.publish(String(data=name))
+            self._last_state = self.detector.state
 
         def on_event(self, msg):
             try:
