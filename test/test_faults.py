@@ -480,3 +480,21 @@ def test_a_fault_can_follow_another_fault():
     assert [x[:2] for x in ev] == [('first', 'fault'), ('first', 'fault_cleared'),
                                    ('second', 'fault')]
     assert ev[2][2] == pytest.approx(0.8, abs=1e-6)
+
+
+def test_stuck_gyro_holds_only_the_gyro_and_gnss_off_and_stuck():
+    cfg = config_of(rocket(faults=[
+        {'target': 'gyro', 'kind': 'stuck', 'trigger': {'time': 1.0}},
+        {'target': 'gnss', 'kind': 'off', 'trigger': {'time': 0.5}, 'duration': 0.5},
+        {'target': 'gnss', 'kind': 'stuck', 'trigger': {'time': 1.5}}]))
+    base, out = run(config_of(rocket()), 2.5), run(cfg, 2.5)
+    imu = [s for s in of_type(out, ImuSample) if s.t >= 1.0 - 1e-6]
+    nominal = {round(s.t, 6): s for s in of_type(base, ImuSample)}
+    assert len({s.gyro for s in imu}) == 1          # the rocket rolls: nominally it varies
+    assert len({nominal[round(s.t, 6)].gyro for s in imu}) > 100
+    assert all(s.accel == nominal[round(s.t, 6)].accel for s in imu)
+    gnss = of_type(out, GnssSample)
+    assert not [s for s in gnss if 0.5 - 1e-6 <= s.t_available < 1.0 - 1e-6]
+    held = [s for s in gnss if s.t_available >= 1.5 - 1e-6]
+    assert len(held) >= 9 and len({(s.lat, s.lon, s.height, s.vel_ned) for s in held}) == 1
+    assert len({s.t for s in held}) == len(held)
