@@ -53,6 +53,10 @@ def _node_class():
         'ground_delay': 'newest pad readings left out of the ground reference',
         'process_noise': 'Kalman white-acceleration spectral density [m^2/s^3]',
         'pressure_noise': 'pressure sigma when the message variance is 0 [Pa]',
+        'backup_time': 'fallback timer: deploy the drogue this long after launch if no apogee '
+                       'was detected [s] (0 = off)',
+        'main_backup_time': 'fallback timer: deploy the main this long after the drogue if '
+                            'the main height was not confirmed [s] (0 = off)',
     }
 
     class AvionicsNode(Node):
@@ -85,6 +89,10 @@ def _node_class():
             self.create_subscription(FluidPressure, 'baro/pressure', self.on_pressure,
                                      qos_profile_sensor_data)
             self.create_subscription(String, 'events', self.on_event, events_qos)
+            if self.get_parameter('use_sim_time').value:
+                # the fallback timers also run without readings (a barometer that is off),
+                # on the simulation clock the stamps use (never on wall time)
+                self.create_timer(0.1, self.on_tick)
             self._last_state = self.detector.state
             self.get_logger().info(
                 f'armed on the pad: drogue {values["drogue_canopy"]!r} at apogee, main '
@@ -109,8 +117,9 @@ def _node_class():
                     f'{fixed(det.height, 1)} m, {fixed(det.vertical_speed, 1)} m/s (baro)')
                 self._last_state = det.state
             for name in canopies:
+                by = det.main_by if name == det.config.main_canopy else det.apogee_by
                 self.get_logger().info(f'commanding {name!r} at {self._when(t)}, '
-                                       f'{fixed(det.height, 1)} m above the pad (baro)')
+                                       f'{fixed(det.height, 1)} m above the pad ({by})')
                 self.pub.publish(String(data=name))
 
         def _when(self, stamp):
@@ -118,6 +127,16 @@ def _node_class():
             if self._ignition_stamp is None:
                 return f'sim time {stamp:.2f} s'
             return t_plus(stamp - self._ignition_stamp, 2)
+
+        def on_tick(self):
+            t = self.get_clock().now().nanoseconds * 1e-9
+            if t <= 0.0:
+                return                  # no /clock yet
+            for name in self.detector.tick(t):
+                self.get_logger().info(f'commanding {name!r} at {self._when(t)} (timer, no '
+                                       'reading)')
+                self.pub.publish(String(data=name))
+            self._last_state = self.detector.state
 
         def on_event(self, msg):
             try:
