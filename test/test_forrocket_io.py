@@ -88,7 +88,7 @@ def test_parachutes_and_constant_blocks(sample_copy):
     path = sample_copy('sample_param_rocket.json', 'Enable CA File', False)
     cfg = load_config(path)
     primary, secondary = cfg.recovery.canopies
-    assert primary.triggers == ('apogee', 'time') and primary.time == 30.0
+    assert primary.triggers == ('apogee',)      # forced apogee open: Open Time ignored
     assert primary.cd_s == 0.3 and secondary.cd_s == 1.3 and secondary.mode == 'add'
     assert cfg.engine.thrust(5.0) == 5780.0 and cfg.engine.thrust(13.8) == 0.0
     assert cfg.engine.mass_flow(1.0) == 3.0

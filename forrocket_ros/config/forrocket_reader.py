@@ -7,14 +7,17 @@ Read as the reference program reads them (``shared/docs/model.md``, "ForRocket i
 - every CSV's first row is a header and is skipped; tables are linear; Mach tables (CA,
   burnout CA, CNa, X-C.P., Cld, Clp, Cmq, Cnr) and burn-time tables (X-C.G.; M.I. columns
   yaw, pitch, roll) hold their end values; thrust and mass flow are zero outside their table;
-- each quantity is a file (``Enable ... File``: true) or a constant block; lengths in mm,
-  angles in degrees; ``Height for WGS84 [m]`` is the launcher's (CG's) ellipsoidal height,
-  which is also the ground height for the landing;
+- each quantity is a file (``Enable ... File``: true) or a constant block; lengths in the
+  JSON keys named ``[mm]`` are mm, the X-C.G. and X-C.P. *files* are in metres (the
+  program's format reference, ``02_input_style.md``); each of those two files is checked
+  against the body length (CG inside the body, CP within -L .. 2L, and not every value
+  under 1 % of L: a table in mm or km is an error naming the file); angles in degrees;
+  ``Height for WGS84 [m]`` is the launcher's (CG's) ellipsoidal height, which is also the ground height for the landing;
 - the fin-cant roll moment is multiplied by 4 (``VehicleConfig.fin_cant_factor``); damping
   coefficients are used as negative whatever their sign in the file; a rail friction of
   0.2 m g cos(elevation) opposes motion on the rail;
 - ``Enable Parachute Open``: the primary canopy ('primary') deploys at ``Open Time`` or, with
-  ``Enable Forced Apogee Open``, at apogee, whichever comes first; the secondary canopy
+  ``Enable Forced Apogee Open``, at apogee and ``Open Time`` is ignored; the secondary canopy
   ('secondary') deploys at its ``Open Time`` and its Cd*S adds to the primary's. Both open
   at once (no ejection delay, no inflation time). Drag acts on the air-relative velocity;
 - ``Time Step [s]`` is the output interval, ``Flight End Time [s]`` the cap; times in the
@@ -32,8 +35,8 @@ import json
 import math
 from pathlib import Path
 
-from forrocket_ros.config.reading import (check_engine, check_vehicle, constant_table, read_csv,
-                                          Section)
+from forrocket_ros.config.reading import (check_engine, check_vehicle, check_x_cp,
+                                          constant_table, read_csv, Section)
 from forrocket_ros.config.schema import (CanopyConfig, EngineConfig, LaunchConfig, MassProperty,
                                          MAX_RAIL_LENGTH, RecoveryConfig, SimConfig, SolverConfig,
                                          VehicleConfig)
@@ -99,6 +102,33 @@ def _table_file(s, key, source_key, outside='hold', scale=1.0, min_columns=2, co
     return Table1D.checked(xs, ys, outside, str(p), source_key)
 
 
+PLAUSIBLE_FRACTION = 0.01      # a CG/CP table entirely under 1 % of the length: wrong unit
+
+
+def _length_file(fs, key, length, what, low, high):
+    """
+    Read a CG or CP file (column 2 in metres from the tail) and check it against the length.
+
+    ``low``/``high`` [m]: the bounds every value must lie in (exclusive for the CG); a table
+    whose every value is under ``PLAUSIBLE_FRACTION`` of ``length`` [m] is rejected too
+    (a file written in mm or km). ConfigError names the file, its key and the value.
+    """
+    p = fs.path(key)
+    t = _table_file(fs, key, fs.key(key))
+    for i, v in enumerate(t.ys):
+        if not low(v) or not high(v):
+            raise ConfigError(str(p), f'row {i + 1} ({what} [m])', v,
+                              f'{what} implausible for a body of length {length} m '
+                              f'(named by {fs.key(key)} in {fs.source}; the file is in metres '
+                              'from the tail)')
+    if max(abs(v) for v in t.ys) < PLAUSIBLE_FRACTION * length:
+        raise ConfigError(str(p), f'{what} [m]', max(t.ys),
+                          f'every {what} value is under {PLAUSIBLE_FRACTION:.0%} of the body '
+                          f'length {length} m (named by {fs.key(key)} in {fs.source}; the file '
+                          'is in metres, not mm)')
+    return t
+
+
 def _coefficient(rocket, name, unit, negative=False):
     """Read a Mach-table coefficient: ``Enable <name> File`` or ``Constant <name>``."""
     if rocket.boolean(f'Enable {name} File', False):
@@ -124,7 +154,8 @@ def _rocket(rocket):
 
     if rocket.boolean('Enable X-C.G. File', False):
         fs = rocket.section('X-C.G. File')
-        t = _table_file(fs, 'X-C.G. File Path', fs.key('X-C.G. File Path'), scale=MM)
+        t = _length_file(fs, 'X-C.G. File Path', length, 'CG', lambda v: v > 0.0,
+                         lambda v: v < length)
         x_cg = MassProperty('burn_time', t.ys[0], t.ys[-1], t)
     else:
         cs = rocket.section('Constant X-C.G.')
@@ -146,7 +177,8 @@ def _rocket(rocket):
 
     if rocket.boolean('Enable X-C.P. File', False):
         fs = rocket.section('X-C.P. File')
-        x_cp = _table_file(fs, 'X-C.P. File Path', fs.key('X-C.P. File Path'), scale=MM)
+        x_cp = _length_file(fs, 'X-C.P. File Path', length, 'CP', lambda v: v >= -length,
+                            lambda v: v <= 2.0 * length)
     else:
         cs = rocket.section('Constant X-C.P.')
         key = 'Constant X-C.P. from BodyTail [mm]'
@@ -176,6 +208,8 @@ def _rocket(rocket):
         ca=ca, ca_burnout=ca_bo, cn_alpha=cn_alpha, x_cp=x_cp, cl_delta=cl_delta,
         fin_cant=fin_cant, fin_cant_factor=FIN_CANT_FACTOR, clp=clp, cmq=cmq, cnr=cnr)
     check_vehicle(vehicle, source, 'rocket')
+    if not rocket.boolean('Enable X-C.P. File', False):
+        check_x_cp(vehicle, source, 'Constant X-C.P..Constant X-C.P. from BodyTail [mm]')
     return vehicle
 
 
@@ -265,7 +299,8 @@ def load_forrocket(path):
         t_open = ps.number('Open Time [s]', unit='s') - t_start - t_ign
         canopies.append(CanopyConfig(
             name='primary', cd_s=ps.number('Drag Factor Cd*S [m2]', above=0.0, unit='m^2'),
-            triggers=(('apogee',) if apogee else ()) + (('time',) if t_open >= 0.0 else ()),
+            # forced apogee open: at apogee, Open Time ignored (model.md; not the earlier)
+            triggers=('apogee',) if apogee else (('time',) if t_open >= 0.0 else ()),
             altitude=None, time=max(t_open, 0.0), ejection_delay=0.0, inflation_time=0.0,
             mode='add'))
     if seq.boolean('Enable Secondary Parachute Open', False):
