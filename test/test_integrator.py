@@ -274,3 +274,31 @@ def test_vector_atol_and_bad_tolerances():
         it.DormandPrince45(lotka, 0.0, [1.0, 1.0], 0.0, 1e-9)
     with pytest.raises(ValueError, match='forward'):
         it.solve(lotka, (1.0, 0.0), [1.0, 1.0])
+
+
+def test_derivative_failing_at_a_trial_point_rejects_and_shrinks_the_step():
+    # y' = -y, y(0) = 1, with a derivative defined only for y >= 0 (as the atmosphere is only
+    # defined above -1000 km): the first trial step of 10 s puts stage 2 at y = -1. The step
+    # must be rejected and shrunk, not end the integration; the result is still exp(-t)
+    # (rtol 1e-8: global error well under 1e-6 relative over 5 time constants).
+    def decay(t, y):
+        if y[0] < 0.0:
+            raise ValueError(f'y = {y[0]!r} outside the domain')
+        return [-y[0]]
+    solver = it.DormandPrince45(decay, 0.0, [1.0], 1e-8, 1e-12, first_step=10.0)
+    solver.t_bound = 5.0
+    while solver.t < 5.0:
+        solver.step()
+    assert solver.nreject >= 1
+    assert solver.y[0] == pytest.approx(math.exp(-5.0), rel=1e-6)
+
+
+def test_derivative_failing_everywhere_ahead_names_the_failure():
+    def wall(t, y):
+        if t > 0.5:
+            raise ValueError('beyond the wall')
+        return [1.0]
+    solver = it.DormandPrince45(wall, 0.0, [0.0], 1e-6, 1e-9, first_step=0.1)
+    with pytest.raises(it.IntegrationError, match='step size.*beyond the wall'):
+        for _ in range(100):
+            solver.step()

@@ -64,6 +64,9 @@ MIN_FACTOR = 0.2              # smallest step reduction per step
 MAX_FACTOR = 10.0             # largest step growth per step
 EVENT_XTOL = 1e-10            # absolute time tolerance of event location [s]
 _ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
+# a derivative that raises one of these at a trial point rejects the step (shrunk by
+# MIN_FACTOR) instead of ending the integration; only at the minimum step size is it an error
+DERIVATIVE_ERRORS = (ForRocketError, ValueError, ArithmeticError)
 
 (_A21,), (_A31, _A32), (_A41, _A42, _A43), (_A51, _A52, _A53, _A54), \
     (_A61, _A62, _A63, _A64, _A65), (_A71, _A72, _A73, _A74, _A75, _A76) = A[1:]
@@ -285,8 +288,10 @@ class DormandPrince45:
         """
         Advance by one accepted step, retrying smaller ones as needed; return its size [s].
 
-        Raises IntegrationError if the step size underflows (e.g. a NaN derivative) or if
-        already at ``t_bound``.
+        A trial step whose derivative is not finite, or raises one of ``DERIVATIVE_ERRORS``
+        (a trial point outside its domain), is rejected and retried MIN_FACTOR smaller.
+        Raises IntegrationError if the step size underflows (e.g. a NaN derivative, or a
+        derivative that keeps failing) or if already at ``t_bound``.
         """
         t = self.t
         y = self.y
@@ -298,18 +303,29 @@ class DormandPrince45:
         if h_abs < min_step:
             h_abs = min_step
         rejected = False
+        failure = None
         while True:
             if h_abs < min_step:
+                why = f': the derivative failed: {failure}' if failure is not None else ''
                 raise IntegrationError(
                     f'step size {h_abs!r} s fell below the minimum {min_step!r} s at t = {t!r} '
-                    '(stiff or non-finite derivative)')
+                    f'(stiff or non-finite derivative){why}')
             t_new = t + h_abs
             if t_new >= self.t_bound:
                 t_new = self.t_bound
                 if not t_new > t:
                     raise IntegrationError(f'already at t_bound = {self.t_bound!r}')
             h = t_new - t
-            y_new, f_new, error, K = rk_step(self.fun, t, y, f, h)
+            try:
+                y_new, f_new, error, K = rk_step(self.fun, t, y, f, h)
+            except DERIVATIVE_ERRORS as exc:
+                # a trial point outside the derivative's domain (a too-long step left the
+                # atmosphere, ...): reject the step and shrink it, as for a non-finite one
+                failure = exc
+                h_abs = h * MIN_FACTOR
+                rejected = True
+                self.nreject += 1
+                continue
             err = rms_norm(error, _scale(y, y_new, rtol, atol))
             if err < 1.0:
                 if err == 0.0:
