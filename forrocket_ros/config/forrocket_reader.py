@@ -12,7 +12,8 @@ Read as the reference program reads them (``shared/docs/model.md``, "ForRocket i
   program's format reference, ``02_input_style.md``); each of those two files is checked
   against the body length (CG inside the body, CP within -L .. 2L, and not every value
   under 1 % of L: a table in mm or km is an error naming the file); angles in degrees;
-  ``Height for WGS84 [m]`` is the launcher's (CG's) ellipsoidal height, which is also the ground height for the landing;
+  ``Height for WGS84 [m]`` is the launcher's (CG's) ellipsoidal height, which is also the
+  ground height for the landing;
 - the fin-cant roll moment is multiplied by 4 (``VehicleConfig.fin_cant_factor``); damping
   coefficients are used as negative whatever their sign in the file; a rail friction of
   0.2 m g cos(elevation) opposes motion on the rail;
