@@ -96,12 +96,11 @@ def test_parachutes_and_constant_blocks(sample_copy):
 
 
 @pytest.mark.parametrize('name, key, value', [
-    ('sample_sequence_of_event.json', 'Enable Stage Separation', True),
-    ('sample_sequence_of_event.json', 'Enable Fairing Jettson', True),
-    ('sample_sequence_of_event.json', 'Enable Despin Control', True),
+    ('sample_sequence_of_event.json', 'Enable Stage Separation', True),   # no stage above
+    ('sample_sequence_of_event.json', 'Enable Program Attitude', True),
     ('sample_param_rocket.json', 'Enable Program Attitude', True),
-    (SOLVER, 'Number of Stage', 2),
-    (SOLVER, 'Launch Condition.East Velocity [m/s]', 3.0),
+    (SOLVER, 'Number of Stage', 4),
+    (SOLVER, 'Number of Stage', True),
 ])
 def test_unsupported_enabled_features_rejected(sample_copy, name, key, value):
     path = sample_copy(name, key, value)

@@ -27,11 +27,20 @@ Read as the reference program reads them (``shared/docs/model.md``, "ForRocket i
 - a disabled rail launcher (``Enable Rail-Launcher Launch``: false) becomes ``rail_length``
   0: held on the pad until the thrust exceeds the weight, then free flight.
 
-Rejected with a ConfigError naming the file and the key when enabled: stage separation,
-fairing jettison, despin control, program attitude, ``Number of Stage`` other than 1, and a
-nonzero initial velocity. ``Launch DateTime`` and ``Enable Auto Terminate SubOrbital Flight``
-have no effect on this model and are ignored, as are disabled blocks.
+Stages (``Number of Stage`` 1 .. 3, ``Stage<N> Config File List``; model.md, "Stages and
+in-flight mass changes"): stage N's ``Enable Stage Separation`` / ``Upper Stage`` separates
+stage N+1 at ``Stage Separation Time`` (shedding ``Upper Stage Mass`` from stage N's inert
+mass, which includes it); stage N+1 starts from stage N's state then, without a rail, and
+ignites at its own ``Engine Ignittion Time`` on the common clock (not before its separation:
+an error); its own ``Flight Start Time`` is ignored (the separation time). Every stage's
+``Enable Fairing Jettson`` (``Mass [s]`` is the mass in kg) and ``Enable Despin Control`` are
+applied to that stage's body; a nonzero initial velocity is an air start (no rail). The cap
+is the latest stage's ``Flight End Time``. Rejected with a ConfigError naming the file and
+the key: program attitude, a separation on the top stage, a lower stage that never
+separates. ``Launch DateTime`` and ``Enable Auto Terminate SubOrbital Flight`` have no
+effect on this model and are ignored, as are disabled blocks.
 """
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -40,7 +49,8 @@ from forrocket_ros.config.reading import (check_engine, check_vehicle, check_x_c
                                           constant_table, read_csv, Section)
 from forrocket_ros.config.schema import (CanopyConfig, EngineConfig, LaunchConfig, MassProperty,
                                          MAX_RAIL_LENGTH, RecoveryConfig, SimConfig, SolverConfig,
-                                         VehicleConfig)
+                                         StageConfig, VehicleConfig)
+from forrocket_ros.core.sequence import Ignition, Jettison, Separation, Sequence
 from forrocket_ros.core.tables import Table1D
 from forrocket_ros.core.wind import NoWind, WindTable
 from forrocket_ros.errors import ConfigError
@@ -246,53 +256,18 @@ def _engine(engine, propellant_mass, cutoff):
     return cfg
 
 
-def load_forrocket(path):
-    """
-    Read a ForRocket ``*_config_solver.json`` and every file it names into a SimConfig.
+MAX_STAGES = 3
 
-    Raises ConfigError (file, key, value) for missing or bad values and for enabled features
-    this model does not support.
-    """
-    solver = read_json(path)
-    source = solver.source
-    n_stage = solver.raw('Number of Stage', 1)
-    if n_stage != 1 or isinstance(n_stage, bool):
-        raise solver.error('Number of Stage', n_stage,
-                           'only single-stage vehicles are supported (set it to 1)')
-    stage = _sub_file(solver, 'Stage1 Config File List')
-    rocket = _sub_file(stage, 'Rocket Configuration File Path')
-    engine = _sub_file(stage, 'Engine Configuration File Path')
-    seq = _sub_file(stage, 'Sequence of Event File Path')
 
-    cond = solver.section('Launch Condition')
-    for k in ('North Velocity [m/s]', 'East Velocity [m/s]', 'Down Velocity [m/s]'):
-        v = cond.number(k, 0.0)
-        if v != 0.0:
-            raise cond.error(k, v, 'a nonzero initial velocity is not supported (launch from '
-                             'the pad at rest)')
-    height = cond.number('Height for WGS84 [m]', minimum=-500.0, maximum=10000.0, unit='m')
-    elevation = cond.number('Elevation [deg]', above=0.0, maximum=90.0, unit='deg')
+class _StageFiles:
+    """One stage's files read: vehicle, engine, recovery, sequence and its times [s]."""
 
-    for key, what in (('Enable Stage Separation', 'Stage separation'),
-                      ('Enable Despin Control', 'Despin control'),
-                      ('Enable Fairing Jettson', 'Fairing jettison')):
-        _reject_enabled(seq, key, what)
-    t_start = seq.number('Flight Start Time [s]', 0.0, unit='s')
-    t_ign = seq.number('Engine Ignittion Time [s]', 0.0, unit='s') - t_start
-    if t_ign < 0.0:
-        raise seq.error('Engine Ignittion Time [s]', t_ign + t_start,
-                        'ignition before the flight start time')
-    rail = 0.0
-    if seq.boolean('Enable Rail-Launcher Launch', True):
-        rs = seq.section('Rail Launcher')
-        rail = rs.number('Length [m]', minimum=0.0, maximum=MAX_RAIL_LENGTH, unit='m')
-    cutoff = None
-    if seq.boolean('Enable Engine Cutoff', False):
-        cs = seq.section('Cutoff')
-        cutoff = cs.number('Cutoff Time [s]', unit='s') - t_start - t_ign
-        if not cutoff > 0.0:
-            raise cs.error('Cutoff Time [s]', cutoff + t_start + t_ign,
-                           'cutoff must be after ignition')
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+
+def _parachutes(seq, t_start, t_ign):
+    """Return the CanopyConfigs of a sequence file (times after the stage's ignition)."""
     canopies = []
     if seq.boolean('Enable Parachute Open', False):
         ps = seq.section('Parachute')
@@ -311,13 +286,110 @@ def load_forrocket(path):
             name='secondary', cd_s=ps.number('Drag Factor Cd*S [m2]', above=0.0, unit='m^2'),
             triggers=('time',) if t_open >= 0.0 else (), altitude=None, time=max(t_open, 0.0),
             ejection_delay=0.0, inflation_time=0.0, mode='add'))
+    return tuple(canopies)
+
+
+def _stage(solver, n, n_stage, t_start):
+    """
+    Read stage n's (1-based) three files; t_start [s]: stage 1's Flight Start Time.
+
+    Every time in the sequence is on the common flight clock: simulation time = time -
+    t_start (an upper stage's own ``Flight Start Time`` is its separation time, model.md).
+    """
+    stage = _sub_file(solver, f'Stage{n} Config File List')
+    rocket = _sub_file(stage, 'Rocket Configuration File Path')
+    engine = _sub_file(stage, 'Engine Configuration File Path')
+    seq = _sub_file(stage, 'Sequence of Event File Path')
+    _reject_enabled(seq, 'Enable Program Attitude', 'Program attitude')
+    own_start = seq.number('Flight Start Time [s]', 0.0, unit='s')
+    if n == 1:
+        t_start = own_start
+    t_ign = seq.number('Engine Ignittion Time [s]', 0.0, unit='s') - t_start
+    if t_ign < 0.0:
+        raise seq.error('Engine Ignittion Time [s]', t_ign + t_start,
+                        'ignition before the flight start time')
+    rail = 0.0
+    if n == 1 and seq.boolean('Enable Rail-Launcher Launch', True):
+        rs = seq.section('Rail Launcher')
+        rail = rs.number('Length [m]', minimum=0.0, maximum=MAX_RAIL_LENGTH, unit='m')
+    cutoff = None
+    if seq.boolean('Enable Engine Cutoff', False):
+        cs = seq.section('Cutoff')
+        cutoff = cs.number('Cutoff Time [s]', unit='s') - t_start - t_ign
+        if not cutoff > 0.0:
+            raise cs.error('Cutoff Time [s]', cutoff + t_start + t_ign,
+                           'cutoff must be after ignition')
+    separation = None
+    if seq.boolean('Enable Stage Separation', False):
+        if n == n_stage:
+            raise seq.error('Enable Stage Separation', True,
+                            f'stage {n} is the top stage of {n_stage}: no stage above it '
+                            'to separate')
+        us = seq.section('Upper Stage')
+        t_sep = us.number('Stage Separation Time [s]', unit='s') - t_start
+        if not t_sep > 0.0:
+            raise us.error('Stage Separation Time [s]', t_sep + t_start,
+                           'separation must be after the flight start')
+        separation = Separation('time', t_sep, 0.0,
+                                us.number('Upper Stage Mass [kg]', above=0.0, unit='kg'), True)
+    elif n < n_stage:
+        raise seq.error('Enable Stage Separation', False,
+                        f'stage {n + 1} of {n_stage} never separates: enable the separation')
+    jettisons = ()
+    if seq.boolean('Enable Fairing Jettson', False):
+        fs = seq.section('Fairing')
+        # the key says [s]; the value is the fairing mass in kg (model.md)
+        jettisons = (Jettison('fairing', fs.number('Mass [s]', above=0.0, unit='kg'),
+                              fs.number('Jettson Time [s]', unit='s') - t_start),)
+    despin = None
+    if seq.boolean('Enable Despin Control', False):
+        despin = seq.section('Despin').number('Time [s]', unit='s') - t_start
+    canopies = _parachutes(seq, t_start, t_ign)
     end_time = seq.number('Flight End Time [s]', above=0.0, unit='s') - t_start
     if not end_time > t_ign:
         raise seq.error('Flight End Time [s]', end_time + t_start, 'must be after ignition')
     step = seq.number('Time Step [s]', above=0.0, maximum=100.0, unit='s')
-
     vehicle = _rocket(rocket)
     eng = _engine(engine, vehicle.propellant_mass, cutoff)
+    if separation is not None and not separation.upper_mass < vehicle.inert_mass:
+        raise seq.error('Upper Stage.Upper Stage Mass [kg]', separation.upper_mass,
+                        f'must be less than the stack inert mass {vehicle.inert_mass} kg '
+                        f'({rocket.source}: the lower stage\'s Inert includes the upper stage)')
+    return _StageFiles(seq=seq, t_start=t_start, t_ign=t_ign, rail=rail, vehicle=vehicle,
+                       engine=eng, recovery=RecoveryConfig(canopies), end_time=end_time,
+                       step=step, sequence=Sequence(separation, None, jettisons, despin))
+
+
+def load_forrocket(path):
+    """
+    Read a ForRocket ``*_config_solver.json`` and every file it names into a SimConfig.
+
+    ``Number of Stage`` 2 or 3: ``SimConfig.stages`` holds one StageConfig per stage
+    (stage 1's vehicle is also the config's vehicle). Raises ConfigError (file, key, value)
+    for missing or bad values and for enabled features this model does not support.
+    """
+    solver = read_json(path)
+    source = solver.source
+    n_stage = solver.raw('Number of Stage', 1)
+    if isinstance(n_stage, bool) or n_stage not in range(1, MAX_STAGES + 1):
+        raise solver.error('Number of Stage', n_stage, f'must be 1 .. {MAX_STAGES}')
+    files = [_stage(solver, 1, n_stage, 0.0)]
+    for n in range(2, n_stage + 1):
+        st = _stage(solver, n, n_stage, files[0].t_start)
+        sep = files[-1].sequence.separation
+        if st.t_ign < sep.time:
+            raise st.seq.error('Engine Ignittion Time [s]', st.t_ign + st.t_start,
+                               f'stage {n} ignites before its separation at '
+                               f'{sep.time + st.t_start} s')
+        st.sequence = dataclasses.replace(st.sequence, ignition=Ignition('time', st.t_ign, 0.0))
+        files.append(st)
+    first = files[0]
+
+    cond = solver.section('Launch Condition')
+    v0 = tuple(cond.number(k, 0.0, minimum=-1.0e4, maximum=1.0e4, unit='m/s')
+               for k in ('North Velocity [m/s]', 'East Velocity [m/s]', 'Down Velocity [m/s]'))
+    height = cond.number('Height for WGS84 [m]', minimum=-500.0, maximum=10000.0, unit='m')
+    elevation = cond.number('Elevation [deg]', above=0.0, maximum=90.0, unit='deg')
 
     wind = NoWind()
     ws = solver.section('Wind Condition', required=False)
@@ -331,10 +403,16 @@ def load_forrocket(path):
         longitude=math.radians(cond.number('Longitude [deg]', minimum=-180.0, maximum=360.0)),
         height=height, ground_height=height,
         azimuth=math.radians(cond.number('Azimuth [deg]', minimum=-360.0, maximum=360.0)),
-        elevation=math.radians(elevation), roll=0.0, rail_length=rail,
-        rail_friction=RAIL_FRICTION, ignition_time=t_ign)
+        elevation=math.radians(elevation), roll=0.0,
+        rail_length=first.rail if not any(v0) else 0.0,
+        rail_friction=RAIL_FRICTION, ignition_time=first.t_ign, initial_velocity_ned=v0)
     name = solver.string('Model ID', Path(source).stem)
-    return SimConfig(source=source, name=str(name), launch=launch, vehicle=vehicle,
-                     engine=eng, recovery=RecoveryConfig(tuple(canopies)), wind=wind,
-                     solver=SolverConfig(output_interval=step, end_time=end_time),
-                     sensors_raw=None)
+    stages = ()
+    if n_stage > 1:
+        stages = tuple(StageConfig(f'stage{i + 1}', st.vehicle, st.engine, st.recovery,
+                                   st.sequence) for i, st in enumerate(files))
+    return SimConfig(source=source, name=str(name), launch=launch, vehicle=first.vehicle,
+                     engine=first.engine, recovery=first.recovery, wind=wind,
+                     solver=SolverConfig(output_interval=first.step,
+                                         end_time=max(st.end_time for st in files)),
+                     sensors_raw=None, stages=stages, sequence=first.sequence)

@@ -18,6 +18,7 @@ from functools import cached_property
 import math
 from typing import Any, Optional, Tuple
 
+from forrocket_ros.core.sequence import NO_SEQUENCE, Sequence
 from forrocket_ros.core.tables import Table1D
 
 MAX_RAIL_LENGTH = 50.0      # longest plausible launch rail [m]
@@ -65,6 +66,9 @@ class LaunchConfig:
     rail_length: float       # CG travel along the rail until rail clear [m]
     rail_friction: float     # friction coefficient: F = mu m g cos(elevation) on the rail [-]
     ignition_time: Optional[float]   # simulation time of ignition [s]; None: wait for launch()
+    # CG velocity relative to the ground at t = 0 (N, E, D) [m/s]; nonzero: an air start in
+    # free flight (no rail), the engine igniting at ignition_time
+    initial_velocity_ned: Tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -166,6 +170,22 @@ class SolverConfig:
 
 
 @dataclass(frozen=True)
+class StageConfig:
+    """
+    One stage of a multi-stage vehicle (``core.staging``; README, "Stages").
+
+    Stage 1's vehicle is the stack's airframe until the separation: its inert mass includes
+    the stages above (``sequence.separation.upper_mass`` leaves at the separation).
+    """
+
+    name: str
+    vehicle: VehicleConfig
+    engine: EngineConfig
+    recovery: RecoveryConfig
+    sequence: Sequence = NO_SEQUENCE
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """
     Everything a flight needs. ``sensors`` is built on first use from ``sensors_raw``.
@@ -184,6 +204,13 @@ class SimConfig:
     wind: Any                # a forrocket_ros.core.wind model (NoWind, WindTable, PowerLawWind)
     solver: SolverConfig
     sensors_raw: Optional[Mapping] = None
+    # multi-stage vehicles: 2 or 3 stages (() for a single stage: vehicle/engine/recovery
+    # above are then the vehicle's; with stages they are stage 1's); the stage whose sensors
+    # the loop publishes (index into stages)
+    stages: Tuple[StageConfig, ...] = ()
+    avionics_stage: int = 0
+    # the single-stage vehicle's (or stage 1's) jettisons and despin (core.sequence)
+    sequence: Sequence = NO_SEQUENCE
 
     @cached_property
     def sensors(self):

@@ -69,12 +69,15 @@ class Mode:
     of deployed canopies ``(name, t_deploy, t_inflate, t_full, cd_s, t_release)`` [s, m^2];
     ``fixed``: the Earth-fixed pose ``(r_ecef, C^BE)`` for kind 'fixed'; ``landed``;
     the propellant budget: ``prop_m0`` [kg] left at ``prop_t0`` [s], when the table's
-    cumulative burnt mass was ``prop_base`` [kg].
+    cumulative burnt mass was ``prop_base`` [kg]; ``m_drop`` [kg]: inert mass shed so far
+    (stage separation, fairing jettison); ``t_burnout`` [s] or None; ``done``: names of
+    the sequence actions already applied (separation, jettison, despin).
     A Mode is never changed once a segment of flight uses it: changes make a copy.
     """
 
     __slots__ = ('kind', 't_ign', 'burning', 'throttle', 'apogee', 'canopies', 'fixed',
-                 'burned_out', 'landed', 'prop_t0', 'prop_m0', 'prop_base')
+                 'burned_out', 'landed', 'prop_t0', 'prop_m0', 'prop_base', 'm_drop',
+                 't_burnout', 'done')
 
     def __init__(self, kind, fixed=None):
         """Create a mode of the given kind (see the class docstring)."""
@@ -90,6 +93,9 @@ class Mode:
         self.prop_t0 = 0.0
         self.prop_m0 = 0.0
         self.prop_base = 0.0
+        self.m_drop = 0.0
+        self.t_burnout = None
+        self.done = frozenset()
 
     def copy(self):
         """Return an independent Mode with the same fields (all of them immutable values)."""
@@ -409,7 +415,7 @@ class VehicleModel:
             thrust = mdot = 0.0
             ca = self.ca_bo_t(mach)
             mp = mode.prop_m0
-        mass = self.m_inert + mp
+        mass = self.m_inert - mode.m_drop + mp
         if mp == self._mp_key and self._mp_by_mass:
             xcg, ixx, iyy, izz = self._mp_value      # (mass_properties' own reuse, inlined)
         else:
@@ -532,7 +538,7 @@ class VehicleModel:
         thrust, mdot = self.engine(t, mode, pa) if on_rail else (0.0, 0.0)
         ca = (self.ca_t if mode.burning else self.ca_bo_t)(mach)
         mp = self.propellant(t, mode)
-        mass = self.m_inert + mp
+        mass = self.m_inert - mode.m_drop + mp
         # gravity plus centrifugal (rotating frame), along the rail
         gx, gy, gz = self.gravity(xe, ye, ze)
         w2 = OMEGA_E * OMEGA_E

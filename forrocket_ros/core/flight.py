@@ -45,11 +45,13 @@ import math
 
 from forrocket_ros.constants import OMEGA_E
 from forrocket_ros.core import iip
-from forrocket_ros.core.dynamics import Mode, VehicleModel
-from forrocket_ros.core.frames import dcm_ecef_eci, ecef_to_llh, mat_mul, transpose
+from forrocket_ros.core.dynamics import FREE_W, Mode, VehicleModel
+from forrocket_ros.core.frames import (dcm_ecef_eci, dcm_to_quat, ecef_to_llh, mat_mul,
+                                       mat_vec, transpose)
 from forrocket_ros.core.integrator import DormandPrince45, find_events
+from forrocket_ros.core.sequence import NO_SEQUENCE
 from forrocket_ros.core.state import Event, Truth
-from forrocket_ros.errors import CommandError, ForRocketError
+from forrocket_ros.errors import CommandError, ConfigError, ForRocketError
 
 _FROM_CONFIG = object()
 TIME_EPS = 1e-9              # two times closer than this are the same instant [s]
@@ -143,18 +145,48 @@ def phase_of(mode):
     return 'coast'
 
 
+def initial_free_state(model, v_ned):
+    """
+    Return the free-flight state at t = 0 on the pad with ground velocity v_ned [m/s] (NED).
+
+    The CG at the pad point, the launcher's attitude, moving at ``v_ned`` relative to the
+    ground and not rotating relative to it (an air launch; ECI = ECEF at t = 0).
+    """
+    r = model.pad_ecef
+    c_be = model.c_be_pad
+    v_e = mat_vec(transpose(model.c_ne_pad), v_ned)
+    w = OMEGA_E
+    v_i = (v_e[0] - w * r[1], v_e[1] + w * r[0], v_e[2])
+    omega_b = (c_be[0][2] * w, c_be[1][2] * w, c_be[2][2] * w)
+    return model.free_state(r, v_i, dcm_to_quat(c_be), omega_b)
+
+
 class Flight:
     """One flight of the vehicle in ``config`` (a SimConfig); see the module docstring."""
 
-    def __init__(self, config, ignition_time=_FROM_CONFIG):
+    def __init__(self, config, ignition_time=_FROM_CONFIG, *, sequence=None, start=None):
         """
-        Put the vehicle on the pad at t = 0.
+        Put the vehicle on the pad at t = 0 (or in free flight: ``start``).
 
-        ``ignition_time`` [s]: simulation time of ignition; None waits for launch(); default
-        the config's ``launch.ignition_time``. ValueError if negative or not a number.
+        ``ignition_time`` [s]: simulation time of ignition; None waits for launch() (or
+        ignite() in the air); default the config's ``launch.ignition_time``. ValueError if
+        negative or not a number. ``sequence``: the body's ``sequence.Sequence`` (separation,
+        jettison, despin, upper-stage ignition; default none). ``start``: ``(t0, y, apogee)``
+        to start in free flight at time t0 [s] from the free-flight state y (a stage after
+        its separation: no rail; ``apogee`` True if already past it). A launch with a
+        nonzero ``launch.initial_velocity_ned`` starts in free flight at t = 0 as well.
+        A multi-stage config (``config.stages``) is a ConfigError here: it flies as
+        ``staging.StagedFlight``.
         """
+        if len(getattr(config, 'stages', ())) > 1:
+            raise ConfigError(config.source, 'stages', len(config.stages),
+                              'a multi-stage vehicle flies as staging.StagedFlight (the '
+                              'batch command); it is not supported here')
         self.config = config
         self.model = VehicleModel(config)
+        if sequence is None:
+            sequence = getattr(config, 'sequence', NO_SEQUENCE)
+        self.sequence = sequence
         if ignition_time is _FROM_CONFIG:
             ignition_time = config.launch.ignition_time
         if ignition_time is not None:
@@ -189,6 +221,12 @@ class Flight:
         self._cache_view = None
         self._c_enu_e = mat_mul(_NED_TO_ENU, self.model.c_ne_pad)   # pad ENU <- ECEF
         self.nsteps = 0
+        self._air_ignition = None
+        v0 = getattr(config.launch, 'initial_velocity_ned', (0.0, 0.0, 0.0))
+        if start is None and any(v != 0.0 for v in v0):
+            start = (0.0, initial_free_state(self.model, v0), False)
+        if start is not None:
+            self._start_free(start, ignition_time)
 
     # ------------------------------------------------------------------ public API
 
@@ -328,6 +366,165 @@ class Flight:
     def detail(self):
         """Return the dynamics.Detail (all derived quantities) at the current time."""
         return self._detail()
+
+    # -- the sequence: separation, ignition in the air, jettison, despin (new functions
+    #    only: the single-stage flight above never reaches them)
+
+    def free_state(self):
+        """
+        Return ``(t, y, apogee)`` now: the free-flight state list (dynamics.FREE_*), apogee.
+
+        What an upper stage starts from at a separation. CommandError if not in free flight.
+        """
+        seg, y = self._state_at(self.t)
+        if seg.mode.kind != 'free':
+            raise CommandError('separate', None, f'not in free flight (phase {self.phase!r})')
+        return self.t, list(y), seg.mode.apogee
+
+    def separate(self):
+        """
+        Separate the stages above this body now (they leave with ``upper_mass``).
+
+        CommandError: no stage above, already separated, before launch, on the rail, landed,
+        or before this body's burnout unless the sequence allows it.
+        """
+        sep = self.sequence.separation
+        if sep is None:
+            raise CommandError('separate', None, 'no stage above this one')
+        mode = self._command_mode('separate', None)
+        if 'separation' in mode.done:
+            raise CommandError('separate', None, 'already separated')
+        if not sep.before_burnout and not mode.burned_out:
+            raise CommandError('separate', None, 'before burnout of the stage below (the '
+                               'config forbids it: before_burnout false)')
+        self._command_action('separate', '')
+
+    def ignite(self):
+        """
+        Ignite this (upper) stage's engine now, in the air.
+
+        CommandError: on the pad (use launch()), already ignited, landed.
+        """
+        mode = self._command_mode('ignite', None)
+        if mode.t_ign is not None:
+            raise CommandError('ignite', None, 'already ignited')
+        self._command_action('ignite', '')
+
+    def jettison(self, name):
+        """
+        Jettison the named mass (a fairing) now.
+
+        CommandError: unknown name, already jettisoned, before launch, on the rail, landed.
+        """
+        if self.sequence.jettison(name) is None:
+            known = ', '.join(j.name for j in self.sequence.jettisons) or 'none'
+            raise CommandError('jettison', name, f'nothing of that name (known: {known})')
+        mode = self._command_mode('jettison', name)
+        if 'jettison:' + name in mode.done:
+            raise CommandError('jettison', name, 'already jettisoned')
+        self._command_action('jettison', name)
+
+    def despin(self):
+        """Set the roll rate to zero now (CommandError: before launch, rail, landed, twice)."""
+        mode = self._command_mode('despin', None)
+        if 'despin' in mode.done:
+            raise CommandError('despin', None, 'already despun')
+        self._command_action('despin', '')
+
+    def _command_mode(self, command, arg):
+        """Return the current Mode if a sequence command can apply now (else CommandError)."""
+        if self.phase in ('pad', 'rail', 'landed') or self.ended:
+            why = {'pad': 'on the pad, before launch', 'rail': 'still on the rail',
+                   'landed': 'already landed'}.get(self.phase, 'the flight has ended')
+            raise CommandError(command, arg, why)
+        mode = self._segment_at(self.t).mode
+        if mode.kind != 'free':
+            raise CommandError(command, arg, f'not in free flight (phase {self.phase!r})')
+        return mode
+
+    def _command_action(self, action, name):
+        seg = self._segment_at(self.t)
+        y = self._truncate()
+        d = self._detail_of(self.t, y, seg.mode)
+        new, y = self._apply_action(action, name, self.t, list(y), seg.mode, d.height,
+                                    'command')
+        self._emit_pending_now()
+        self._restart(self.t, y, new, seg.mode)
+
+    def _apply_action(self, action, name, t, y, mode, height, cause):
+        """
+        Apply a sequence action at t [s] to (y, mode); queue its event; return (mode, y).
+
+        'separate': the upper stages' mass leaves; 'ignite': the engine starts (in the air);
+        'jettison': the named mass leaves; 'despin': the body roll rate becomes 0.
+        """
+        new = mode.copy()
+        if action == 'separate':
+            m = self.sequence.separation.upper_mass
+            new.m_drop = mode.m_drop + m
+            new.done = mode.done | {'separation'}
+            ev = Event('separation', t, height, cause, m)
+        elif action == 'ignite':
+            new.t_ign = t
+            new.burning = True
+            new.burned_out = False
+            new.prop_m0 = self.model.m_prop0
+            new.prop_t0 = t
+            new.prop_base = 0.0
+            ev = Event('ignition', t, height, cause)
+        elif action == 'jettison':
+            m = self.sequence.jettison(name).mass
+            new.m_drop = mode.m_drop + m
+            new.done = mode.done | {'jettison:' + name}
+            ev = Event('jettison', t, height, name, m)
+        elif action == 'despin':
+            p = y[FREE_W.start]
+            y[FREE_W.start] = 0.0
+            new.done = mode.done | {'despin'}
+            ev = Event('despin', t, height, cause, p)
+        else:
+            raise AssertionError(action)
+        self._add_pending(ev, new)
+        return new, y
+
+    def _start_free(self, start, ignition_time):
+        """Begin in free flight at (t0, y) (see __init__); ignite at ignition_time if set."""
+        t0, y, apogee = start
+        t0 = float(t0)
+        mode = Mode('free')
+        mode.apogee = bool(apogee)
+        mode.prop_m0 = self.model.m_prop0
+        self.t = t0
+        self._segments = [_Segment(t0, t0, mode, None, list(y))]
+        self._air_ignition = ignition_time
+        if ignition_time is not None and ignition_time <= t0 + TIME_EPS:
+            mode, y = self._apply_action('ignite', '', t0, list(y), mode,
+                                         self._free_height(t0, y), 'time')
+            self._segments = [_Segment(t0, t0, mode, None, list(y))]
+        self._restart(t0, list(y), mode)
+        self.phase = phase_of(mode)
+        self._emit_pending_now()
+
+    def _sequence_breakpoints(self, mode):
+        """Return [(time, action, name)] of the sequence's timed actions still to come."""
+        out = []
+        if mode.kind != 'free':
+            return out
+        seq = self.sequence
+        sep = seq.separation
+        if sep is not None and 'separation' not in mode.done:
+            if sep.trigger == 'time':
+                out.append((sep.time, 'separate', ''))
+            elif sep.trigger == 'burnout' and mode.t_burnout is not None:
+                out.append((mode.t_burnout + sep.delay, 'separate', ''))
+        if mode.t_ign is None and self._air_ignition is not None:
+            out.append((self._air_ignition, 'ignite', ''))
+        for j in seq.jettisons:
+            if j.time is not None and 'jettison:' + j.name not in mode.done:
+                out.append((j.time, 'jettison', j.name))
+        if seq.despin_time is not None and 'despin' not in mode.done:
+            out.append((seq.despin_time, 'despin', ''))
+        return out
 
     # ------------------------------------------------------------------ internals
 
@@ -476,6 +673,8 @@ class Flight:
             out.append((t1, 'open', name))
             if t_rel < math.inf:
                 out.append((t_rel, 'release', name))
+        if self.sequence is not NO_SEQUENCE or self._air_ignition is not None:
+            out.extend(self._sequence_breakpoints(mode))
         return out
 
     def _next_breakpoint(self, t, mode):
@@ -642,6 +841,7 @@ class Flight:
         new.prop_t0 = t
         new.burning = False
         new.burned_out = True
+        new.t_burnout = t
         return new
 
     def _deployed(self, mode, name, td):
@@ -686,6 +886,8 @@ class Flight:
                 self._add_pending(Event('deploy', t, d.height, name), new)
             elif action == 'open':
                 self._add_pending(Event('open', t, d.height, name), new)
+            elif action in ('separate', 'ignite', 'jettison', 'despin'):
+                new, y = self._apply_action(action, name, t, list(y), new, d.height, 'time')
         if new is mode:
             new = mode.copy()       # inflation start / release: same mode, restart anyway
         self._restart(t, list(y), new, mode)
