@@ -289,12 +289,13 @@ def _parachutes(seq, t_start, t_ign):
     return tuple(canopies)
 
 
-def _stage(solver, n, n_stage, t_start):
+def _stage(solver, n, n_stage, t_start, t_ign1):
     """
-    Read stage n's (1-based) three files; t_start [s]: stage 1's Flight Start Time.
+    Read stage n's (1-based) three files; t_start, t_ign1 [s]: stage 1's start and ignition.
 
     Every time in the sequence is on the common flight clock: simulation time = time -
-    t_start (an upper stage's own ``Flight Start Time`` is its separation time, model.md).
+    t_start (an upper stage's own ``Flight Start Time`` is its separation time, model.md);
+    the Sequence's times count from stage 1's ignition (simulation time t_ign1).
     """
     stage = _sub_file(solver, f'Stage{n} Config File List')
     rocket = _sub_file(stage, 'Rocket Configuration File Path')
@@ -308,6 +309,8 @@ def _stage(solver, n, n_stage, t_start):
     if t_ign < 0.0:
         raise seq.error('Engine Ignittion Time [s]', t_ign + t_start,
                         'ignition before the flight start time')
+    if n == 1:
+        t_ign1 = t_ign
     rail = 0.0
     if n == 1 and seq.boolean('Enable Rail-Launcher Launch', True):
         rs = seq.section('Rail Launcher')
@@ -330,7 +333,7 @@ def _stage(solver, n, n_stage, t_start):
         if not t_sep > 0.0:
             raise us.error('Stage Separation Time [s]', t_sep + t_start,
                            'separation must be after the flight start')
-        separation = Separation('time', t_sep, 0.0,
+        separation = Separation('time', t_sep - t_ign1, 0.0,
                                 us.number('Upper Stage Mass [kg]', above=0.0, unit='kg'), True)
     elif n < n_stage:
         raise seq.error('Enable Stage Separation', False,
@@ -340,10 +343,10 @@ def _stage(solver, n, n_stage, t_start):
         fs = seq.section('Fairing')
         # the key says [s]; the value is the fairing mass in kg (model.md)
         jettisons = (Jettison('fairing', fs.number('Mass [s]', above=0.0, unit='kg'),
-                              fs.number('Jettson Time [s]', unit='s') - t_start),)
+                              fs.number('Jettson Time [s]', unit='s') - t_start - t_ign1),)
     despin = None
     if seq.boolean('Enable Despin Control', False):
-        despin = seq.section('Despin').number('Time [s]', unit='s') - t_start
+        despin = seq.section('Despin').number('Time [s]', unit='s') - t_start - t_ign1
     canopies = _parachutes(seq, t_start, t_ign)
     end_time = seq.number('Flight End Time [s]', above=0.0, unit='s') - t_start
     if not end_time > t_ign:
@@ -373,15 +376,17 @@ def load_forrocket(path):
     n_stage = solver.raw('Number of Stage', 1)
     if isinstance(n_stage, bool) or n_stage not in range(1, MAX_STAGES + 1):
         raise solver.error('Number of Stage', n_stage, f'must be 1 .. {MAX_STAGES}')
-    files = [_stage(solver, 1, n_stage, 0.0)]
+    files = [_stage(solver, 1, n_stage, 0.0, 0.0)]
+    t_ign1 = files[0].t_ign
     for n in range(2, n_stage + 1):
-        st = _stage(solver, n, n_stage, files[0].t_start)
+        st = _stage(solver, n, n_stage, files[0].t_start, t_ign1)
         sep = files[-1].sequence.separation
-        if st.t_ign < sep.time:
+        if st.t_ign - t_ign1 < sep.time:
             raise st.seq.error('Engine Ignittion Time [s]', st.t_ign + st.t_start,
                                f'stage {n} ignites before its separation at '
-                               f'{sep.time + st.t_start} s')
-        st.sequence = dataclasses.replace(st.sequence, ignition=Ignition('time', st.t_ign, 0.0))
+                               f'{sep.time + t_ign1 + st.t_start} s')
+        st.sequence = dataclasses.replace(st.sequence,
+                                          ignition=Ignition('time', st.t_ign - t_ign1, 0.0))
         files.append(st)
     first = files[0]
 

@@ -164,7 +164,8 @@ def initial_free_state(model, v_ned):
 class Flight:
     """One flight of the vehicle in ``config`` (a SimConfig); see the module docstring."""
 
-    def __init__(self, config, ignition_time=_FROM_CONFIG, *, sequence=None, start=None):
+    def __init__(self, config, ignition_time=_FROM_CONFIG, *, sequence=None, start=None,
+                 clock0=None):
         """
         Put the vehicle on the pad at t = 0 (or in free flight: ``start``).
 
@@ -175,6 +176,8 @@ class Flight:
         to start in free flight at time t0 [s] from the free-flight state y (a stage after
         its separation: no rail; ``apogee`` True if already past it). A launch with a
         nonzero ``launch.initial_velocity_ned`` starts in free flight at t = 0 as well.
+        ``clock0`` [s]: simulation time of stage 1's ignition, the zero of the sequence's
+        times (a spawned stage; default: this body's own ignition).
         A multi-stage config (``config.stages``) is a ConfigError here: it flies as
         ``staging.StagedFlight``.
         """
@@ -222,6 +225,7 @@ class Flight:
         self._c_enu_e = mat_mul(_NED_TO_ENU, self.model.c_ne_pad)   # pad ENU <- ECEF
         self.nsteps = 0
         self._air_ignition = None
+        self._clock0 = clock0
         v0 = getattr(config.launch, 'initial_velocity_ned', (0.0, 0.0, 0.0))
         if start is None and any(v != 0.0 for v in v0):
             start = (0.0, initial_free_state(self.model, v0), False)
@@ -465,6 +469,8 @@ class Flight:
             new.done = mode.done | {'separation'}
             ev = Event('separation', t, height, cause, m)
         elif action == 'ignite':
+            if self._clock0 is None:
+                self._clock0 = t
             new.t_ign = t
             new.burning = True
             new.burned_out = False
@@ -510,20 +516,23 @@ class Flight:
         out = []
         if mode.kind != 'free':
             return out
+        if mode.t_ign is None and self._air_ignition is not None:
+            out.append((self._air_ignition, 'ignite', ''))
+        c0 = self._clock0
+        if c0 is None:
+            return out                  # the flight clock starts at stage 1's ignition
         seq = self.sequence
         sep = seq.separation
         if sep is not None and 'separation' not in mode.done:
             if sep.trigger == 'time':
-                out.append((sep.time, 'separate', ''))
+                out.append((c0 + sep.time, 'separate', ''))
             elif sep.trigger == 'burnout' and mode.t_burnout is not None:
                 out.append((mode.t_burnout + sep.delay, 'separate', ''))
-        if mode.t_ign is None and self._air_ignition is not None:
-            out.append((self._air_ignition, 'ignite', ''))
         for j in seq.jettisons:
             if j.time is not None and 'jettison:' + j.name not in mode.done:
-                out.append((j.time, 'jettison', j.name))
+                out.append((c0 + j.time, 'jettison', j.name))
         if seq.despin_time is not None and 'despin' not in mode.done:
-            out.append((seq.despin_time, 'despin', ''))
+            out.append((c0 + seq.despin_time, 'despin', ''))
         return out
 
     # ------------------------------------------------------------------ internals
@@ -640,6 +649,8 @@ class Flight:
         self._segments.append(_Segment(t, t, mode, None, list(s.y)))
 
     def _ignite(self, t):
+        if self._clock0 is None:
+            self._clock0 = t
         mode = Mode('rail')
         mode.t_ign = t
         mode.burning = True

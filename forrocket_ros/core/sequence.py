@@ -4,7 +4,8 @@ A body's flight sequence beyond the single-stage flight: separation, ignition, j
 Plain frozen descriptions (``shared/docs/model.md``, "Stages and in-flight mass changes"),
 built by the config readers and read by ``flight.Flight`` (which applies them at their
 times, as known discontinuities) and ``staging.StagedFlight`` (which spawns the upper stage
-at a separation). All times are simulation times [s] unless named a delay; masses [kg].
+at a separation). Times [s] are on the flight clock: after stage 1's ignition (ForRocket's
+X+; the pad ignition, by time or by the launch command), unless named a delay; masses [kg].
 
 - ``Separation``: the body sheds ``upper_mass`` [kg] (the stages above it leave) by time
   (``time``), by event (``delay`` [s] after this body's burnout) or by command only; a
@@ -29,7 +30,7 @@ class Separation:
     """Separation of the stages above this body (see the module docstring)."""
 
     trigger: str                 # 'time', 'burnout' or 'command'
-    time: Optional[float]        # simulation time [s] (trigger 'time')
+    time: Optional[float]        # after stage 1's ignition [s] (trigger 'time')
     delay: float                 # after this body's burnout [s] (trigger 'burnout')
     upper_mass: float            # mass leaving with the upper stages [kg]
     before_burnout: bool         # a command before this body's burnout is accepted
@@ -40,13 +41,18 @@ class Ignition:
     """An upper stage's engine start (see the module docstring)."""
 
     trigger: str                 # 'time', 'separation' or 'command'
-    time: Optional[float]        # simulation time [s] (trigger 'time')
+    time: Optional[float]        # after stage 1's ignition [s] (trigger 'time')
     delay: float                 # after the separation [s] (trigger 'separation')
 
-    def time_after(self, t_separation):
-        """Return the ignition time [s] for a separation at t_separation [s] (None: command)."""
+    def time_after(self, t_separation, clock0):
+        """
+        Return the simulation time [s] of ignition (None: by command).
+
+        ``t_separation`` [s]: simulation time of the separation; ``clock0`` [s]: simulation
+        time of stage 1's ignition. A time before the separation ignites at the separation.
+        """
         if self.trigger == 'time':
-            return max(self.time, t_separation)
+            return max(clock0 + self.time, t_separation)
         if self.trigger == 'separation':
             return t_separation + self.delay
         return None
@@ -58,7 +64,7 @@ class Jettison:
 
     name: str
     mass: float                  # [kg]
-    time: Optional[float]        # simulation time [s]; None: by command only
+    time: Optional[float]        # after stage 1's ignition [s]; None: by command only
 
 
 @dataclass(frozen=True)

@@ -108,9 +108,10 @@ class StagedFlight:
         k = len(self.bodies)
         st = self.stages[k]
         ign = st.sequence.ignition
-        t_ign = ign.time_after(t0) if ign is not None else None
+        clock0 = self.bodies[0]._clock0
+        t_ign = ign.time_after(t0, clock0) if ign is not None else None
         f = Flight(body_config(self.config, k), ignition_time=t_ign, sequence=st.sequence,
-                   start=(t0, y, apogee))
+                   start=(t0, y, apogee), clock0=clock0)
         self.bodies.append(f)
         self.names.append(st.name)
 
