@@ -259,3 +259,45 @@ def test_nonzero_initial_velocity_is_an_air_start(tmp_path):
     assert tr.omega_b == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)   # the Earth's rate only
     f.advance_to(0.01)
     assert 'rail_clear' not in [e.name for e in f.events]
+
+
+YAML = Path(__file__).resolve().parent.parent / 'config' / 'two_stage_rocket.yaml'
+
+
+def test_yaml_two_stage_by_events():
+    # separation 1 s after the booster's burnout, sustainer ignition 1.5 s after that
+    cfg = load_config(YAML)
+    booster, sustainer = cfg.stages
+    assert booster.vehicle.inert_mass == 12.0 + 20.0 + 7.0     # its own + the sustainer
+    assert booster.sequence.separation.upper_mass == 27.0
+    assert cfg.avionics_stage == 1
+    staged = StagedFlight(cfg)
+    evs = fly(staged, dt=5.0)
+    bo = first(evs, 'booster', 'burnout')
+    sep = first(evs, 'booster', 'separation')
+    assert sep.t == pytest.approx(bo.t + 1.0, abs=1e-9) and sep.detail == 'burnout'
+    assert first(evs, 'sustainer', 'ignition').t == pytest.approx(sep.t + 1.5, abs=1e-9)
+    assert first(evs, 'sustainer', 'despin').t == pytest.approx(13.0, abs=1e-9)
+    assert staged.landed
+    assert staged.carrier(cfg.avionics_stage) is staged.body('sustainer')
+
+
+@pytest.mark.parametrize('change, words', [
+    (lambda d: d.update(vehicle={}), 'give vehicle/engine/recovery in each stage'),
+    (lambda d: d['stages'][1].update(separation={'trigger': 'time', 'time': 3.0}),
+     'no stage above'),
+    (lambda d: d['stages'][0].update(ignition={'trigger': 'time', 'time': 3.0}),
+     'ignites on the pad'),
+    (lambda d: d.update(avionics_stage='payload'), 'must be one of booster, sustainer'),
+    (lambda d: d['stages'][0]['separation'].update(trigger='later'), 'must be one of'),
+    (lambda d: d.update(stages=d['stages'][:1]), 'expected 2 .. 3 stages'),
+    (lambda d: d['launch'].update(initial_velocity_ned=[1.0, 2.0]), 'north, east, down'),
+])
+def test_yaml_stage_errors_name_the_key(tmp_path, change, words):
+    import yaml
+    data = yaml.safe_load(YAML.read_text())
+    change(data)
+    p = tmp_path / 'bad.yaml'
+    p.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=words):
+        load_config(p)

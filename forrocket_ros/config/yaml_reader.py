@@ -5,6 +5,7 @@ Keys ending in ``_deg`` are degrees, everything else is SI; every key is read th
 ``reading.Section`` so an unknown key is an error naming it.
 """
 from collections.abc import Mapping
+import dataclasses
 import math
 from pathlib import Path
 
@@ -14,7 +15,9 @@ from forrocket_ros.config.reading import (_is_number, _REQUIRED, check_engine, c
 from forrocket_ros.config.schema import (CANOPY_MODES, CanopyConfig, EngineConfig,
                                          GRAVITY_MODELS, LaunchConfig, MassProperty,
                                          MAX_RAIL_LENGTH, RecoveryConfig, SimConfig,
-                                         SolverConfig, TRIGGERS, VehicleConfig)
+                                         SolverConfig, StageConfig, TRIGGERS, VehicleConfig)
+from forrocket_ros.core.sequence import (IGNITION_TRIGGERS, Ignition, Jettison, NO_SEQUENCE,
+                                         Separation, Sequence, SEPARATION_TRIGGERS)
 from forrocket_ros.core.tables import Table1D
 from forrocket_ros.core.wind import NoWind, PowerLawWind, WindTable
 from forrocket_ros.errors import ConfigError
@@ -41,9 +44,14 @@ def config_from_mapping(data, source='<mapping>', base_dir='.'):
     top = Section(data, source, '', base_dir)
     name = top.string('name', Path(str(source)).stem)
     launch = _yaml_launch(top.section('launch'))
-    vehicle = _yaml_vehicle(top.section('vehicle'))
-    engine = _yaml_engine(top.section('engine'), vehicle.propellant_mass)
-    recovery = _yaml_recovery(top.section('recovery', required=False))
+    stages, avionics = (), 0
+    if top.has('stages'):
+        stages, avionics = _yaml_stages(top)
+        vehicle, engine, recovery = stages[0].vehicle, stages[0].engine, stages[0].recovery
+    else:
+        vehicle = _yaml_vehicle(top.section('vehicle'))
+        engine = _yaml_engine(top.section('engine'), vehicle.propellant_mass)
+        recovery = _yaml_recovery(top.section('recovery', required=False))
     wind = _yaml_wind(top.section('wind', required=False), launch.ground_height)
     solver = _yaml_solver(top.section('solver', required=False))
     sensors_raw = top.raw('sensors', None)
@@ -51,7 +59,8 @@ def config_from_mapping(data, source='<mapping>', base_dir='.'):
         raise top.error('sensors', sensors_raw, 'expected a mapping')
     top.finish()
     return SimConfig(source, name, launch, vehicle, engine, recovery, wind, solver,
-                     sensors_raw)
+                     sensors_raw, stages=stages, avionics_stage=avionics,
+                     sequence=stages[0].sequence if stages else NO_SEQUENCE)
 
 
 def _yaml_launch(s):
@@ -71,7 +80,7 @@ def _yaml_launch(s):
         rail_length=s.number('rail_length', 5.0, minimum=0.0, maximum=MAX_RAIL_LENGTH,
                              unit='m'),
         rail_friction=s.number('rail_friction', 0.0, minimum=0.0, maximum=1.0),
-        ignition_time=ignition)
+        ignition_time=ignition, initial_velocity_ned=_velocity(s, 'initial_velocity_ned'))
     s.finish()
     return cfg
 
@@ -286,3 +295,111 @@ def _yaml_solver(s):
         gravity=s.string('gravity', 'central', GRAVITY_MODELS))
     s.finish()
     return cfg
+
+
+# ------------------------------------------------------------------ stages (README, "Stages")
+
+MAX_STAGES = 3
+MAX_SPEED = 1.0e4            # largest accepted initial speed component [m/s]
+
+
+def _velocity(s, k):
+    """Read an optional [north, east, down] velocity [m/s] (default zeros)."""
+    v = s.numbers(k, None)
+    if v is None:
+        return (0.0, 0.0, 0.0)
+    if len(v) != 3 or not all(abs(x) <= MAX_SPEED for x in v):
+        raise s.error(k, list(v), f'expected [north, east, down] in m/s, each within '
+                      f'+-{MAX_SPEED:g}')
+    return tuple(v)
+
+
+def _yaml_separation(s, upper_mass):
+    trigger = s.string('trigger', 'time', SEPARATION_TRIGGERS)
+    time = s.number('time', None, above=0.0, unit='s')
+    if trigger == 'time' and time is None:
+        raise s.error('time', None, 'trigger time needs time [s after ignition]')
+    sep = Separation(trigger, time, s.number('delay', 0.0, minimum=0.0, maximum=600.0,
+                                             unit='s'),
+                     upper_mass, s.boolean('allow_before_burnout', False))
+    s.finish()
+    return sep
+
+
+def _yaml_ignition(s):
+    trigger = s.string('trigger', 'separation', IGNITION_TRIGGERS)
+    time = s.number('time', None, minimum=0.0, unit='s')
+    if trigger == 'time' and time is None:
+        raise s.error('time', None, 'trigger time needs time [s after ignition of stage 1]')
+    ign = Ignition(trigger, time, s.number('delay', 0.0, minimum=0.0, maximum=600.0, unit='s'))
+    s.finish()
+    return ign
+
+
+def _yaml_jettisons(s):
+    raw = s.raw('jettison', [])
+    if isinstance(raw, (Mapping, str)) or not hasattr(raw, '__iter__'):
+        raise s.error('jettison', raw, 'expected a list of {name, mass, time}')
+    out = []
+    for i, item in enumerate(raw):
+        j = Section(item, s.source, f'{s.key("jettison")}[{i}]', s.base_dir)
+        name = j.string('name')
+        if not name or name in {x.name for x in out}:
+            raise j.error('name', name, 'jettison names must be unique and not empty')
+        out.append(Jettison(name, j.number('mass', above=0.0, unit='kg'),
+                            j.number('time', None, minimum=0.0, unit='s')))
+        j.finish()
+    return tuple(out)
+
+
+def _yaml_stages(top):
+    """
+    Read ``stages:`` (2 or 3) and ``avionics_stage``; return (StageConfigs, avionics index).
+
+    Each stage's ``vehicle.mass.inert`` is that stage's own; the stack's inert mass adds the
+    stages above it (inert + propellant), which leave at its separation.
+    """
+    if top.has('vehicle') or top.has('engine') or top.has('recovery'):
+        key = next(k for k in ('vehicle', 'engine', 'recovery') if top.has(k))
+        raise top.error(key, '...', 'with stages, give vehicle/engine/recovery in each stage')
+    raw = top.raw('stages')
+    if isinstance(raw, (Mapping, str)) or not hasattr(raw, '__iter__'):
+        raise top.error('stages', raw, 'expected a list of stages')
+    raw = list(raw)
+    if not 2 <= len(raw) <= MAX_STAGES:
+        raise top.error('stages', len(raw), f'expected 2 .. {MAX_STAGES} stages')
+    parts = []
+    for i, item in enumerate(raw):
+        s = Section(item, top.source, f'stages[{i}]', top.base_dir)
+        name = s.string('name', f'stage{i + 1}')
+        if not name or name in {p[0] for p in parts}:
+            raise s.error('name', name, 'stage names must be unique and not empty')
+        vehicle = _yaml_vehicle(s.section('vehicle'))
+        engine = _yaml_engine(s.section('engine'), vehicle.propellant_mass)
+        recovery = _yaml_recovery(s.section('recovery', required=False))
+        parts.append((name, vehicle, engine, recovery, s))
+    stages = []
+    for i, (name, vehicle, engine, recovery, s) in enumerate(parts):
+        above = sum(p[1].inert_mass + p[1].propellant_mass for p in parts[i + 1:])
+        sep = ign = None
+        if i < len(parts) - 1:
+            sep = _yaml_separation(s.section('separation'), above)
+        elif s.has('separation'):
+            raise s.error('separation', s.raw('separation'), 'the top stage has no stage above')
+        if i > 0:
+            ign = _yaml_ignition(s.section('ignition', required=False))
+        elif s.has('ignition'):
+            raise s.error('ignition', s.raw('ignition'),
+                          'stage 1 ignites on the pad (launch.ignition_time)')
+        jettisons = _yaml_jettisons(s)
+        despin = s.number('despin_time', None, minimum=0.0, unit='s')
+        s.finish()
+        if above:
+            vehicle = dataclasses.replace(vehicle, inert_mass=vehicle.inert_mass + above)
+        stages.append(StageConfig(name, vehicle, engine, recovery,
+                                  Sequence(sep, ign, jettisons, despin)))
+    names = [st.name for st in stages]
+    avionics = top.string('avionics_stage', names[-1])
+    if avionics not in names:
+        raise top.error('avionics_stage', avionics, f'must be one of {", ".join(names)}')
+    return tuple(stages), names.index(avionics)

@@ -464,6 +464,8 @@ class Flight:
         """
         new = mode.copy()
         if action == 'separate':
+            if cause == 'time' and self.sequence.separation.trigger == 'burnout':
+                cause = 'burnout'
             m = self.sequence.separation.upper_mass
             new.m_drop = mode.m_drop + m
             new.done = mode.done | {'separation'}
