@@ -79,6 +79,8 @@ def fly(config, interval=None, end_time=None, trajectory=False):
     interval = config.solver.output_interval if interval is None else float(interval)
     if not interval > 0.0 or not math.isfinite(interval):
         raise ConfigError('<command line>', '--interval', interval, 'must be > 0 s')
+    if config.stages:
+        return fly_staged(config, interval, trajectory)
     ign = config.launch.ignition_time
     flight = Flight(config, ignition_time=0.0 if ign is None else ign)
     model = flight.model
@@ -112,6 +114,82 @@ def fly(config, interval=None, end_time=None, trajectory=False):
                 sample(flight.advance_to(ev.t))
         sample(flight.advance_to(target))
     return BatchResult(summary(config, flight, best, at_event, interval), flight, samples)
+
+
+class _BodyTrack:
+    """The running maxima, event positions and samples of one body of a staged flight."""
+
+    def __init__(self, flight, trajectory):
+        self.flight = flight
+        self.trajectory = trajectory
+        self.best = {'mach': (-1.0, 0.0), 'accel': (-1.0, 0.0)}
+        self.at_event = {}
+        self.samples = []
+        self.done = False
+
+    def sample(self, events=()):
+        """Take the body's sample now (as fly()'s sample; events: Events at this time)."""
+        flight = self.flight
+        if self.done:
+            return
+        d = flight.detail()
+        best = self.best
+        if d.mach > best['mach'][0]:
+            best['mach'] = (d.mach, flight.t)
+        if flight.phase not in ('pad', 'landed'):
+            f = d.specific_force_b
+            a = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+            if a > best['accel'][0]:
+                best['accel'] = (a, flight.t)
+        for ev in events:
+            east, north = _horizontal(d, flight.model)
+            self.at_event.setdefault(ev.name, (math.degrees(d.lat), math.degrees(d.lon), east,
+                                               north))
+        if self.trajectory:
+            self.samples.append(flight.truth())
+        if flight.landed or flight.ended:
+            self.done = True           # the last sample: at the landing or the cap
+
+
+def fly_staged(config, interval, trajectory=False):
+    """
+    Fly a multi-stage config (core.staging) to every body's landing or the cap.
+
+    Like fly(): samples every ``interval`` [s] and at every event of any body. Returns a
+    BatchResult whose summary has one entry per stage under ``stages`` (each with the keys
+    of a single-stage summary plus ``stage``), and whose ``samples`` is a dict stage name ->
+    Truths. A stage that never separated (the cap came first) has no entry.
+    """
+    from forrocket_ros.core.staging import body_config, StagedFlight
+    ign = config.launch.ignition_time
+    staged = StagedFlight(config, ignition_time=0.0 if ign is None else ign)
+    tracks = {}
+
+    def sample(pairs=()):
+        for name, f in zip(staged.names, staged.bodies):
+            if name not in tracks:
+                tracks[name] = _BodyTrack(f, trajectory)
+            tracks[name].sample([e for b, e in pairs if b == name])
+
+    n = 0
+    sample()
+    while not staged.ended:
+        n += 1
+        target = n * interval
+        for t_ev in sorted({e.t for _, e in staged.peek_events(target) if e.t > staged.t}):
+            if t_ev > staged.t:
+                sample(staged.advance_to(t_ev))
+        sample(staged.advance_to(target))
+    entries = []
+    for i, name in enumerate(staged.names):
+        tr = tracks[name]
+        entry = {'stage': name}
+        entry.update(summary(body_config(config, i), tr.flight, tr.best, tr.at_event,
+                             interval))
+        entries.append(entry)
+    out = {'config': config.source, 'name': config.name, 'output_interval': interval,
+           'avionics_stage': config.stages[config.avionics_stage].name, 'stages': entries}
+    return BatchResult(out, staged, {name: tracks[name].samples for name in staged.names})
 
 
 def summary(config, flight, best, at_event, interval):
@@ -165,7 +243,12 @@ def summary(config, flight, best, at_event, interval):
 
 
 def format_summary(s):
-    """Return the human-readable text of a summary dict."""
+    """Return the human-readable text of a summary dict (one block per stage if staged)."""
+    if 'stages' in s:
+        head = (f"Flight of {s['name']} ({s['config']}): {len(s['stages'])} bodies, avionics "
+                f"in {s['avionics_stage']}")
+        return '\n'.join([head] + [format_summary(dict(e, name=f"stage {e['stage']}"))
+                                    for e in s['stages']])
     lines = [f"Flight of {s['name']} ({s['config']})"]
 
     def line(label, text):
@@ -270,6 +353,38 @@ def write_kml(path, result):
         f.write(doc)
 
 
+def stage_path(path, stage):
+    """Return the per-stage output path: ``out.csv`` -> ``out.<stage>.csv``."""
+    from pathlib import Path
+    p = Path(path)
+    return str(p.with_name(f'{p.stem}.{stage}{p.suffix}'))
+
+
+def write_staged_kml(path, result):
+    """Write one KML document with a track and event placemarks per stage."""
+    import tempfile
+    from xml.sax.saxutils import escape
+    parts = []
+    for entry in result.summary['stages']:
+        name = entry['stage']
+        one = BatchResult(entry, None, result.samples[name])
+        with tempfile.TemporaryDirectory() as d:
+            tmp = f'{d}/one.kml'
+            write_kml(tmp, one)
+            with open(tmp, encoding='utf-8') as f:
+                doc = f.read()
+        body = doc[doc.index('<Placemark>'):doc.rindex('</Document>')]
+        body = body.replace('<name>trajectory</name>', f'<name>{escape(name)}</name>')
+        parts.append(f'<Folder><name>{escape(name)}</name>{body}</Folder>')
+    doc = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+           '<kml xmlns="http://www.opengis.net/kml/2.2"><Document>'
+           f'<name>{escape(str(result.summary["name"]))}</name>'
+           '<Style id="track"><LineStyle><color>ff0000ff</color><width>3</width></LineStyle>'
+           '</Style>' + ''.join(parts) + '</Document></kml>\n')
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write(doc)
+
+
 def write_json(path, summary_dict):
     """Write the summary as JSON (SI units)."""
     import json
@@ -312,10 +427,15 @@ def main(argv=None):
                      trajectory=bool(args.csv or args.kml))
         if args.json:
             write_json(args.json, result.summary)
+        staged = isinstance(result.samples, dict)
         if args.csv:
-            write_csv(args.csv, result.samples)
+            if staged:
+                for name, samples in result.samples.items():
+                    write_csv(stage_path(args.csv, name), samples)
+            else:
+                write_csv(args.csv, result.samples)
         if args.kml:
-            write_kml(args.kml, result)
+            (write_staged_kml if staged else write_kml)(args.kml, result)
         if args.bag:
             from forrocket_ros.ros import flight_bag
             bag = flight_bag.write_flight_bag(config, args.bag, args.seed, args.storage,
