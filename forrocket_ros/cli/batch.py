@@ -423,6 +423,9 @@ def main(argv=None):
         config = load_config(args.config, validate_sensors=False)
         if args.end_time is not None and not args.end_time > 0.0:
             raise ConfigError('<command line>', '--end-time', args.end_time, 'must be > 0 s')
+        if args.bag and config.stages:
+            raise ConfigError('<command line>', '--bag', args.bag, 'a multi-stage vehicle '
+                              'cannot be recorded yet (no multi-body loop)')
         result = fly(config, args.interval, args.end_time,
                      trajectory=bool(args.csv or args.kml))
         if args.json:
