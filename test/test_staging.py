@@ -314,3 +314,55 @@ def test_the_loop_refuses_a_multi_stage_config_clearly(tmp_path, capsys):
     assert batch.main([str(YAML), '--bag', str(tmp_path / 'b'), '--quiet']) == 2
     assert 'multi-stage' in capsys.readouterr().err
     assert not (tmp_path / 'b').exists()
+
+
+def _pad_euler(tr, lat0, lon0):
+    """Return 3-2-1 angles [rad] of the body relative to the launch pad's NED frame."""
+    from forrocket_ros.core.frames import (dcm_ned_ecef, dcm_to_euler321, mat_mul,
+                                           transpose)
+    c = mat_mul(mat_mul(tr.dcm_bn, dcm_ned_ecef(tr.lat, tr.lon)),
+                transpose(dcm_ned_ecef(lat0, lon0)))
+    return dcm_to_euler321(c)
+
+
+def test_program_attitude_follows_its_table(tmp_path):
+    # ForRocket sample with a program: azimuth 270, roll 0, elevation 85 deg until 2 s, then
+    # linearly to 65 deg at 10 s; active from 2 s to 10 s. Oracles: the table itself (the
+    # attitude relative to the pad's NED frame, 1e-6 rad: integration between rows plus the
+    # central differences of the rates) and Euler kinematics (roll 0, constant azimuth:
+    # q = d(elevation)/dt, to the Earth's rate 7.3e-5 rad/s and 1e-6 of integration).
+    d = tmp_path / 's'
+    shutil.copytree(Path(__file__).resolve().parent / 'data' / 'forrocket-sample', d)
+    (d / 'attitude.csv').write_text('t,az,el,roll\n0,270,85,0\n2,270,85,0\n10,270,65,0\n')
+    for name, key in (('sample_param_rocket.json', None),
+                      ('sample_sequence_of_event.json', 'Attitude Control')):
+        p = d / name
+        data = json.loads(p.read_text())
+        data['Enable Program Attitude'] = True
+        if key:
+            data[key] = {'Start Time [s]': 2.0, 'End Time [s]': 10.0}
+        p.write_text(json.dumps(data))
+    cfg = load_config(d / 'sample_config_solver.json')
+    prog = cfg.sequence.program
+    assert prog.start == 2.0 and prog.end == 10.0 and prog.elevation[-1] == math.radians(65)
+    f = Flight(cfg)
+    lat0, lon0 = cfg.launch.latitude, cfg.launch.longitude
+    for t in (2.5, 4.0, 6.0, 8.0, 9.9):
+        f.advance_to(t)
+        tr = f.truth()
+        psi, theta, phi = _pad_euler(tr, lat0, lon0)
+        el = 85.0 - 20.0 * (t - 2.0) / 8.0
+        assert math.degrees(theta) == pytest.approx(el, abs=math.degrees(1e-6))
+        assert math.degrees(psi) % 360.0 == pytest.approx(270.0, abs=math.degrees(1e-6))
+        assert phi == pytest.approx(0.0, abs=1e-6)
+        assert tr.omega_b[1] == pytest.approx(math.radians(-20.0 / 8.0), abs=1e-4)
+        assert abs(tr.omega_b[0]) < 1e-4
+    # after the end the free dynamics take over from the programmed state: no jump
+    f.advance_to(10.0)
+    a = _pad_euler(f.truth(), lat0, lon0)
+    f.advance_to(10.001)
+    b = _pad_euler(f.truth(), lat0, lon0)
+    assert math.degrees(a[1]) == pytest.approx(65.0, abs=1e-4)
+    assert abs(b[1] - a[1]) < 1e-4
+    names = [(e.name, e.detail, e.t) for e in f.events if e.name == 'program']
+    assert names == [('program', 'start', 2.0), ('program', 'end', 10.0)]

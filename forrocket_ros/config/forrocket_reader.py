@@ -36,8 +36,11 @@ an error); its own ``Flight Start Time`` is ignored (the separation time). Every
 ``Enable Fairing Jettson`` (``Mass [s]`` is the mass in kg) and ``Enable Despin Control`` are
 applied to that stage's body; a nonzero initial velocity is an air start (no rail). The cap
 is the latest stage's ``Flight End Time``. Rejected with a ConfigError naming the file and
-the key: program attitude, a separation on the top stage, a lower stage that never
-separates. ``Launch DateTime`` and ``Enable Auto Terminate SubOrbital Flight`` have no
+the key: a program attitude enabled in only one of its two files, a separation on the top
+stage, a lower stage that never separates. Program attitude (``Enable Program Attitude`` in
+the rocket and the sequence file): the table (X+ time, azimuth, elevation, roll [deg],
+relative to the pad's NED frame) drives the attitude between ``Attitude Control``'s start
+and end times. ``Launch DateTime`` and ``Enable Auto Terminate SubOrbital Flight`` have no
 effect on this model and are ignored, as are disabled blocks.
 """
 import dataclasses
@@ -50,7 +53,8 @@ from forrocket_ros.config.reading import (check_engine, check_vehicle, check_x_c
 from forrocket_ros.config.schema import (CanopyConfig, EngineConfig, LaunchConfig, MassProperty,
                                          MAX_RAIL_LENGTH, RecoveryConfig, SimConfig, SolverConfig,
                                          StageConfig, VehicleConfig)
-from forrocket_ros.core.sequence import Ignition, Jettison, Separation, Sequence
+from forrocket_ros.core.sequence import (Ignition, Jettison, ProgramAttitude, Separation,
+                                         Sequence)
 from forrocket_ros.core.tables import Table1D
 from forrocket_ros.core.wind import NoWind, WindTable
 from forrocket_ros.errors import ConfigError
@@ -95,13 +99,6 @@ def read_json(path):
 def _sub_file(s, key):
     """Return the Section of the JSON file named by key (path relative to s's file)."""
     return read_json(s.path(key))
-
-
-def _reject_enabled(s, key, what):
-    value = s.raw(key, False)
-    if value is not False:
-        raise s.error(key, value, f'{what} is not supported by forrocket_ros; set it to '
-                      'false')
 
 
 def _table_file(s, key, source_key, outside='hold', scale=1.0, min_columns=2, column=1):
@@ -156,7 +153,6 @@ def _coefficient(rocket, name, unit, negative=False):
 
 def _rocket(rocket):
     source = rocket.source
-    _reject_enabled(rocket, 'Enable Program Attitude', 'Program attitude')
     diameter = rocket.number('Diameter [mm]', above=0.0, unit='mm') * MM
     length = rocket.number('Length [mm]', above=0.0, unit='mm') * MM
     mass = rocket.section('Mass')
@@ -289,6 +285,46 @@ def _parachutes(seq, t_start, t_ign):
     return tuple(canopies)
 
 
+def _program(rocket, seq, t_zero):
+    """
+    Return the ProgramAttitude of a stage (None if disabled); t_zero [s]: the clock's zero.
+
+    Enabled in both files (``Enable Program Attitude`` in the rocket and the sequence file);
+    ``Program Attitude File``: time X+ [s], azimuth, elevation, roll [deg] (linear, end rows
+    held), relative to the launch pad's NED frame; active between ``Attitude Control``'s
+    ``Start Time`` and ``End Time``.
+    """
+    in_seq = seq.boolean('Enable Program Attitude', False)
+    in_rocket = rocket.boolean('Enable Program Attitude', False)
+    if in_seq != in_rocket:
+        on, off = (seq, rocket) if in_seq else (rocket, seq)
+        raise on.error('Enable Program Attitude', True,
+                       f'enabled here but not in {off.source}: program attitude must be '
+                       'enabled in both the rocket file and the sequence file')
+    if not in_seq:
+        return None
+    cs = seq.section('Attitude Control')
+    start = cs.number('Start Time [s]', unit='s') - t_zero
+    end = cs.number('End Time [s]', unit='s') - t_zero
+    if not start >= 0.0:
+        raise cs.error('Start Time [s]', start + t_zero, 'before the ignition of stage 1')
+    if not end > start:
+        raise cs.error('End Time [s]', end + t_zero, 'must be after the start time')
+    fs = rocket.section('Program Attitude File')
+    key = 'Program Attitude File Path'
+    path = fs.path(key)
+    rows = read_csv(path, rocket.source, fs.key(key), 4)
+    times = [r[0] - t_zero for r in rows]
+    Table1D.checked(times, [r[1] for r in rows], 'hold', str(path), fs.key(key))  # increasing
+    for r in rows:
+        if not -90.0 <= r[2] <= 90.0:
+            raise ConfigError(str(path), 'elevation [deg]', r[2], 'must be in -90 .. 90 deg')
+    rad = math.radians
+    return ProgramAttitude(tuple(times), tuple(rad(r[1]) for r in rows),
+                           tuple(rad(r[2]) for r in rows), tuple(rad(r[3]) for r in rows),
+                           start, end)
+
+
 def _stage(solver, n, n_stage, t_start, t_ign1):
     """
     Read stage n's (1-based) three files; t_start, t_ign1 [s]: stage 1's start and ignition.
@@ -301,7 +337,6 @@ def _stage(solver, n, n_stage, t_start, t_ign1):
     rocket = _sub_file(stage, 'Rocket Configuration File Path')
     engine = _sub_file(stage, 'Engine Configuration File Path')
     seq = _sub_file(stage, 'Sequence of Event File Path')
-    _reject_enabled(seq, 'Enable Program Attitude', 'Program attitude')
     own_start = seq.number('Flight Start Time [s]', 0.0, unit='s')
     if n == 1:
         t_start = own_start
@@ -347,6 +382,7 @@ def _stage(solver, n, n_stage, t_start, t_ign1):
     despin = None
     if seq.boolean('Enable Despin Control', False):
         despin = seq.section('Despin').number('Time [s]', unit='s') - t_start - t_ign1
+    program = _program(rocket, seq, t_start + t_ign1)
     canopies = _parachutes(seq, t_start, t_ign)
     end_time = seq.number('Flight End Time [s]', above=0.0, unit='s') - t_start
     if not end_time > t_ign:
@@ -360,7 +396,8 @@ def _stage(solver, n, n_stage, t_start, t_ign1):
                         f'({rocket.source}: the lower stage\'s Inert includes the upper stage)')
     return _StageFiles(seq=seq, t_start=t_start, t_ign=t_ign, rail=rail, vehicle=vehicle,
                        engine=eng, recovery=RecoveryConfig(canopies), end_time=end_time,
-                       step=step, sequence=Sequence(separation, None, jettisons, despin))
+                       step=step,
+                       sequence=Sequence(separation, None, jettisons, despin, program))
 
 
 def load_forrocket(path):

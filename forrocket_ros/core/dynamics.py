@@ -71,13 +71,15 @@ class Mode:
     the propellant budget: ``prop_m0`` [kg] left at ``prop_t0`` [s], when the table's
     cumulative burnt mass was ``prop_base`` [kg]; ``m_drop`` [kg]: inert mass shed so far
     (stage separation, fairing jettison); ``t_burnout`` [s] or None; ``done``: names of
-    the sequence actions already applied (separation, jettison, despin).
+    the sequence actions already applied (separation, jettison, despin); ``program``: None,
+    or ``(mid, c0)`` while a programmed attitude drives the rotation (``mid`` [s, flight
+    clock]: the table interval in use; ``c0`` [s]: simulation time of the clock's zero).
     A Mode is never changed once a segment of flight uses it: changes make a copy.
     """
 
     __slots__ = ('kind', 't_ign', 'burning', 'throttle', 'apogee', 'canopies', 'fixed',
                  'burned_out', 'landed', 'prop_t0', 'prop_m0', 'prop_base', 'm_drop',
-                 't_burnout', 'done')
+                 't_burnout', 'done', 'program')
 
     def __init__(self, kind, fixed=None):
         """Create a mode of the given kind (see the class docstring)."""
@@ -96,6 +98,7 @@ class Mode:
         self.m_drop = 0.0
         self.t_burnout = None
         self.done = frozenset()
+        self.program = None
 
     def copy(self):
         """Return an independent Mode with the same fields (all of them immutable values)."""
@@ -242,6 +245,7 @@ class VehicleModel:
         self.wind = config.wind
         self.has_wind = not isinstance(config.wind, NoWind)
         self.j2 = config.solver.gravity == 'j2'
+        self.program = None          # a sequence.ProgramAttitude (set by the flight)
 
     # ------------------------------------------------------------------ propellant
 
@@ -467,6 +471,8 @@ class VehicleModel:
                  0.5 * (q * q0 - p * q1 + r * q3),
                  0.5 * (-p * q0 - q * q1 - r * q2),
                  pd, qd, rd]
+        if mode.program is not None:
+            pd, qd, rd = self._program(t, mode, deriv, (q0, q1, q2, q3))
         if not full:
             return deriv
         sfx = c00 * ax + c01 * ay + c02 * az     # specific force (non-gravitational), body
@@ -484,6 +490,14 @@ class VehicleModel:
             lat, lon, h, temp, pa, rho, a_snd, wind_ned, vair, mach, qdyn, alpha, beta, thrust,
             mdot, mass, mp, xcg, c_bi, (p, q, r), (pd, qd, rd), (sfx, sfy, sfz), (gx, gy, gz),
             deriv, cds)
+
+    def _program(self, t, mode, deriv, q_now):
+        """Put the programmed attitude's dq/dt and domega/dt into deriv; return domega/dt."""
+        mid, c0 = mode.program
+        dq, dw = self.program.rates(t, c0, mid, self.c_ne_pad, q_now)
+        deriv[6:10] = dq
+        deriv[10:13] = dw
+        return dw
 
     def free_state(self, r_eci, v_eci, q_bi, omega_b):
         """Return the free-flight state list from ECI r [m], v [m/s], q_BI, w [rad/s]."""

@@ -30,7 +30,15 @@ deploy           a canopy's trigger or the deploy() command; detail: canopy name
 open             a canopy fully inflated; detail: canopy name
 throttle         set_throttle(); value: throttle fraction [-]
 landing          height - ground height = 0 from above (ends the flight); value: speed [m/s]
+separation       the sequence's time, burnout + delay, or separate(); value: mass shed [kg]
+jettison         its time or jettison(name); detail: its name; value: mass [kg]
+despin           its time or despin(); value: the roll rate before [rad/s]
+program          a programmed attitude's start / end (detail)
 ===============  =========================================================================
+
+A body's ``sequence`` (``core.sequence``: separation, upper-stage ignition in the air,
+jettison, despin, program attitude) adds its timed actions as breakpoints; their times count
+from stage 1's ignition. ``core.staging.StagedFlight`` flies several bodies.
 
 A command (launch, deploy, set_throttle) applies at the current time ``t``: the look-ahead
 beyond ``t`` is discarded and the integrator restarts from the interpolated state with the
@@ -190,6 +198,7 @@ class Flight:
         if sequence is None:
             sequence = getattr(config, 'sequence', NO_SEQUENCE)
         self.sequence = sequence
+        self.model.program = sequence.program
         if ignition_time is _FROM_CONFIG:
             ignition_time = config.launch.ignition_time
         if ignition_time is not None:
@@ -509,6 +518,9 @@ class Flight:
             mode, y = self._apply_action('ignite', '', t0, list(y), mode,
                                          self._free_height(t0, y), 'time')
             self._segments = [_Segment(t0, t0, mode, None, list(y))]
+        if self.sequence.program is not None:
+            mode, y = self._program_at(t0, y, mode)
+            self._segments = [_Segment(t0, t0, mode, None, list(y))]
         self._restart(t0, list(y), mode)
         self.phase = phase_of(mode)
         self._emit_pending_now()
@@ -535,7 +547,39 @@ class Flight:
                 out.append((c0 + j.time, 'jettison', j.name))
         if seq.despin_time is not None and 'despin' not in mode.done:
             out.append((c0 + seq.despin_time, 'despin', ''))
+        if seq.program is not None:
+            out.extend((c0 + k, 'program', '') for k in seq.program.knots())
         return out
+
+    def _program_at(self, t, y, mode):
+        """
+        Return (mode, y) with the programmed attitude applied at t [s] if it is active then.
+
+        Active: start <= t - clock zero < end; y's attitude and rates are set to the
+        program's (the attitude is commanded: a jump at its start, continuous after), and
+        ``mode.program`` to the table interval from t on. Otherwise program off, y as is.
+        """
+        prog = self.sequence.program
+        c0 = self._clock0
+        if prog is None or c0 is None or mode.kind != 'free':
+            return mode, y
+        tau = t - c0
+        knots = prog.knots()
+        if not knots[0] - TIME_EPS <= tau < knots[-1] - TIME_EPS:
+            if mode.program is None:
+                return mode, y
+            new = mode.copy()
+            new.program = None
+            return new, y
+        i = max(k for k in range(len(knots) - 1) if knots[k] <= tau + TIME_EPS)
+        mid = 0.5 * (knots[i] + knots[i + 1])
+        new = mode.copy()
+        new.program = (mid, c0)
+        q, w = prog.state(t, c0, mid, self.model.c_ne_pad, y[6:10])
+        y = list(y)
+        y[6:10] = q
+        y[10:13] = w
+        return new, y
 
     # ------------------------------------------------------------------ internals
 
@@ -795,6 +839,10 @@ class Flight:
             new.kind = 'free'
             y_new = self.model.rail_to_free(te, y, mode)
             self._add_pending(Event('rail_clear', te, d.height, '', self._speed(d)), new)
+            if self.sequence.program is not None:
+                new, y_new = self._program_at(te, y_new, new)
+                if new.program is not None:
+                    self._add_pending(Event('program', te, d.height, 'start'), new)
             # canopy timers that fired on the rail deploy now
             for c in self._canopy_cfg.values():
                 if 'time' in c.triggers and new.t_ign + c.time <= te + TIME_EPS and \
@@ -901,6 +949,12 @@ class Flight:
                 self._add_pending(Event('open', t, d.height, name), new)
             elif action in ('separate', 'ignite', 'jettison', 'despin'):
                 new, y = self._apply_action(action, name, t, list(y), new, d.height, 'time')
+            elif action == 'program':
+                was = new.program
+                new, y = self._program_at(t, y, new)
+                if (was is None) != (new.program is None):
+                    self._add_pending(Event('program', t, d.height,
+                                            'start' if was is None else 'end'), new)
         if new is mode:
             new = mode.copy()       # inflation start / release: same mode, restart anyway
         self._restart(t, list(y), new, mode)

@@ -17,9 +17,17 @@ X+; the pad ignition, by time or by the launch command), unless named a delay; m
   command only); the mass drops at that instant, nothing else changes.
 - ``despin_time``: the body roll rate (about body x, relative to inertial space) is set to
   zero at that instant (a yo-yo despin; None: by command only).
+- ``ProgramAttitude``: between ``start`` and ``end`` the attitude follows the table (3-2-1
+  azimuth, elevation, roll [rad] relative to the launch pad's NED frame, linear between rows,
+  end rows held) and the body rates are those of that attitude; outside, free 6-DoF.
 """
+from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Optional, Tuple
+
+from forrocket_ros.core.frames import dcm_ecef_eci, dcm_to_quat, euler321_to_dcm, mat_mul
+
+PROGRAM_H = 1e-3     # central-difference half step of the programmed attitude's rates [s]
 
 SEPARATION_TRIGGERS = ('time', 'burnout', 'command')
 IGNITION_TRIGGERS = ('time', 'separation', 'command')
@@ -68,6 +76,71 @@ class Jettison:
 
 
 @dataclass(frozen=True)
+class ProgramAttitude:
+    """A programmed attitude (module docstring); times after stage 1's ignition [s]."""
+
+    times: Tuple[float, ...]
+    azimuth: Tuple[float, ...]       # [rad], clockwise from north
+    elevation: Tuple[float, ...]     # [rad]
+    roll: Tuple[float, ...]          # [rad]
+    start: float
+    end: float
+
+    def knots(self):
+        """Return the times [s] where the programmed motion changes: start, rows, end."""
+        inner = [t for t in self.times if self.start < t < self.end]
+        return [self.start] + inner + [self.end]
+
+    def angles(self, tau, mid):
+        """
+        Return (azimuth, elevation, roll) [rad] at flight-clock time tau [s].
+
+        Evaluated on the table's linear piece that holds ``mid`` [s] (extended beyond it), so
+        the attitude is smooth within one interval between knots.
+        """
+        ts = self.times
+        if mid <= ts[0] or mid >= ts[-1]:
+            i = 0 if mid <= ts[0] else len(ts) - 1
+            return self.azimuth[i], self.elevation[i], self.roll[i]
+        i = bisect_right(ts, mid) - 1
+        f = (tau - ts[i]) / (ts[i + 1] - ts[i])
+        return tuple(col[i] + f * (col[i + 1] - col[i])
+                     for col in (self.azimuth, self.elevation, self.roll))
+
+    def c_bi(self, t, c0, mid, c_ne_pad):
+        """Return C^BI [-] at simulation time t [s] (clock zero c0 [s]): C^BN C^NE C^EI(t)."""
+        psi, theta, phi = self.angles(t - c0, mid)
+        return mat_mul(mat_mul(euler321_to_dcm(psi, theta, phi), c_ne_pad), dcm_ecef_eci(t))
+
+    def omega(self, t, c0, mid, c_ne_pad):
+        """Return the programmed body rates [rad/s] at t [s]: [w x] = -dC/dt C^T."""
+        h = PROGRAM_H
+        a = self.c_bi(t - h, c0, mid, c_ne_pad)
+        b = self.c_bi(t + h, c0, mid, c_ne_pad)
+        c = self.c_bi(t, c0, mid, c_ne_pad)
+        d = [[(b[i][j] - a[i][j]) / (2.0 * h) for j in range(3)] for i in range(3)]
+        w = [[-sum(d[i][k] * c[j][k] for k in range(3)) for j in range(3)] for i in range(3)]
+        return (0.5 * (w[2][1] - w[1][2]), 0.5 * (w[0][2] - w[2][0]),
+                0.5 * (w[1][0] - w[0][1]))
+
+    def state(self, t, c0, mid, c_ne_pad, q_ref=None):
+        """Return (q_BI, omega_b) at t [s]; q's sign follows q_ref when given."""
+        q = dcm_to_quat(self.c_bi(t, c0, mid, c_ne_pad))
+        if q_ref is not None and sum(x * y for x, y in zip(q, q_ref)) < 0.0:
+            q = tuple(-x for x in q)
+        return q, self.omega(t, c0, mid, c_ne_pad)
+
+    def rates(self, t, c0, mid, c_ne_pad, q_now):
+        """Return (dq/dt, domega/dt) of the programmed attitude at t [s] (central diffs)."""
+        h = PROGRAM_H
+        qa, wa = self.state(t - h, c0, mid, c_ne_pad, q_now)
+        qb, wb = self.state(t + h, c0, mid, c_ne_pad, q_now)
+        k = 0.5 / h
+        return (tuple((b - a) * k for a, b in zip(qa, qb)),
+                tuple((b - a) * k for a, b in zip(wa, wb)))
+
+
+@dataclass(frozen=True)
 class Sequence:
     """Everything one body does besides its engine and parachutes (module docstring)."""
 
@@ -75,6 +148,7 @@ class Sequence:
     ignition: Optional[Ignition] = None       # upper stages only
     jettisons: Tuple[Jettison, ...] = ()
     despin_time: Optional[float] = None
+    program: Optional[ProgramAttitude] = None
 
     def jettison(self, name):
         """Return the Jettison called name, or None."""

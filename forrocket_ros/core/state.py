@@ -57,7 +57,11 @@ class Event:
     A flight event, located in time by root-finding on the integrator's interpolant.
 
     ``name`` is one of: 'launch', 'ignition', 'rail_clear', 'burnout', 'max_q', 'apogee',
-    'deploy' / 'open' (with ``detail`` the canopy name), 'throttle', 'landing'.
+    'deploy' / 'open' (with ``detail`` the canopy name), 'throttle', 'landing'; in a
+    sequence (``core.sequence``): 'separation' (value: mass shed [kg]), 'jettison' (detail:
+    its name, value: mass [kg]), 'despin' (value: the roll rate before [rad/s]), 'program'
+    (detail 'start' / 'end'); ``detail`` of 'separation', 'ignition', 'despin': the cause
+    ('time', 'burnout', 'command').
     """
 
     name: str
