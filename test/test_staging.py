@@ -366,3 +366,26 @@ def test_program_attitude_follows_its_table(tmp_path):
     assert abs(b[1] - a[1]) < 1e-4
     names = [(e.name, e.detail, e.t) for e in f.events if e.name == 'program']
     assert names == [('program', 'start', 2.0), ('program', 'end', 10.0)]
+
+
+def test_yaml_program_attitude_on_the_sustainer(tmp_path):
+    # the sustainer pitches from its separation attitude to elevation 60 deg, azimuth 270, in
+    # 2 s after ignition and holds it to 12 s: relative to the pad's NED frame, 1e-6 rad
+    import yaml
+    data = yaml.safe_load(YAML.read_text())
+    data['stages'][1]['program_attitude'] = {
+        'time': [8.0, 10.0], 'azimuth_deg': [270.0, 270.0], 'elevation_deg': [80.0, 60.0],
+        'roll_deg': [0.0, 0.0], 'start': 8.0, 'end': 12.0}
+    p = tmp_path / 'prog.yaml'
+    p.write_text(yaml.safe_dump(data))
+    cfg = load_config(p)
+    staged = StagedFlight(cfg)
+    lat0, lon0 = cfg.launch.latitude, cfg.launch.longitude
+    for t, el in ((9.0, 70.0), (10.5, 60.0), (11.9, 60.0)):
+        staged.advance_to(t)
+        psi, theta, phi = _pad_euler(staged.body('sustainer').truth(), lat0, lon0)
+        assert math.degrees(theta) == pytest.approx(el, abs=math.degrees(1e-6))
+        assert math.degrees(psi) % 360.0 == pytest.approx(270.0, abs=math.degrees(1e-6))
+    # the booster is not programmed: it flies on freely
+    psi, theta, phi = _pad_euler(staged.body('booster').truth(), lat0, lon0)
+    assert abs(math.degrees(theta) - 60.0) > 1.0

@@ -17,7 +17,8 @@ from forrocket_ros.config.schema import (CANOPY_MODES, CanopyConfig, EngineConfi
                                          MAX_RAIL_LENGTH, RecoveryConfig, SimConfig,
                                          SolverConfig, StageConfig, TRIGGERS, VehicleConfig)
 from forrocket_ros.core.sequence import (IGNITION_TRIGGERS, Ignition, Jettison, NO_SEQUENCE,
-                                         Separation, Sequence, SEPARATION_TRIGGERS)
+                                         ProgramAttitude, Separation, Sequence,
+                                         SEPARATION_TRIGGERS)
 from forrocket_ros.core.tables import Table1D
 from forrocket_ros.core.wind import NoWind, PowerLawWind, WindTable
 from forrocket_ros.errors import ConfigError
@@ -336,6 +337,27 @@ def _yaml_ignition(s):
     return ign
 
 
+def _yaml_program(s):
+    """Read ``program_attitude`` (README, "stages") into a sequence.ProgramAttitude."""
+    times = s.numbers('time')
+    cols = {}
+    for k, lo, hi in (('azimuth_deg', -360.0, 360.0), ('elevation_deg', -90.0, 90.0),
+                      ('roll_deg', -360.0, 360.0)):
+        v = s.numbers(k)
+        if len(v) != len(times):
+            raise s.error(k, len(v), f'needs one value per time ({len(times)})')
+        for x in v:
+            if not lo <= x <= hi:
+                raise s.error(k, x, f'must be in {lo} .. {hi} deg')
+        cols[k] = tuple(math.radians(x) for x in v)
+    Table1D.checked(times, cols['azimuth_deg'], 'hold', s.source, s.key('time'))
+    start = s.number('start', minimum=0.0, unit='s')
+    end = s.number('end', above=start, unit='s')
+    s.finish()
+    return ProgramAttitude(tuple(times), cols['azimuth_deg'], cols['elevation_deg'],
+                           cols['roll_deg'], start, end)
+
+
 def _yaml_jettisons(s):
     raw = s.raw('jettison', [])
     if isinstance(raw, (Mapping, str)) or not hasattr(raw, '__iter__'):
@@ -393,11 +415,14 @@ def _yaml_stages(top):
                           'stage 1 ignites on the pad (launch.ignition_time)')
         jettisons = _yaml_jettisons(s)
         despin = s.number('despin_time', None, minimum=0.0, unit='s')
+        program = None
+        if s.has('program_attitude'):
+            program = _yaml_program(s.section('program_attitude'))
         s.finish()
         if above:
             vehicle = dataclasses.replace(vehicle, inert_mass=vehicle.inert_mass + above)
         stages.append(StageConfig(name, vehicle, engine, recovery,
-                                  Sequence(sep, ign, jettisons, despin)))
+                                  Sequence(sep, ign, jettisons, despin, program)))
     names = [st.name for st in stages]
     avionics = top.string('avionics_stage', names[-1])
     if avionics not in names:
