@@ -389,3 +389,26 @@ def test_yaml_program_attitude_on_the_sustainer(tmp_path):
     # the booster is not programmed: it flies on freely
     psi, theta, phi = _pad_euler(staged.body('booster').truth(), lat0, lon0)
     assert abs(math.degrees(theta) - 60.0) > 1.0
+
+
+def test_actions_timed_on_the_rail_happen_at_rail_clear(tmp_path):
+    # separation, jettison and despin timed at 0.1 s (on the rail until ~0.43 s): they all
+    # happen at rail clear, none is lost
+    cfg = load_config(SOLVER)
+    s1, s2 = cfg.stages
+    seq = dataclasses.replace(
+        s1.sequence, separation=dataclasses.replace(s1.sequence.separation, time=0.1),
+        jettisons=(), despin_time=0.1)
+    from forrocket_ros.core.sequence import Jettison
+    seq = dataclasses.replace(seq, jettisons=(Jettison('cover', 1.0, 0.1),))
+    cfg = dataclasses.replace(cfg, stages=(dataclasses.replace(s1, sequence=seq), s2))
+    staged = StagedFlight(cfg)
+    evs = staged.advance_to(1.0)
+    rc = first(evs, 'stage1', 'rail_clear')
+    assert rc.t > 0.1
+    for name in ('separation', 'jettison', 'despin'):
+        assert first(evs, 'stage1', name).t == rc.t
+    assert len(staged.bodies) == 2 and staged.body('stage2').t == 1.0
+    # stack 110 kg at ignition; at rail clear: 40 kg (upper) + 1 kg (cover) gone
+    lower = staged.body('stage1').truth()
+    assert lower.mass == pytest.approx(110.0 - 41.0 - 3.0 * 1.0, abs=1e-9)

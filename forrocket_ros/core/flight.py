@@ -551,6 +551,22 @@ class Flight:
             out.extend((c0 + k, 'program', '') for k in seq.program.knots())
         return out
 
+    def _sequence_due(self, t, y, mode, height):
+        """
+        Apply at rail clear t [s] the sequence's actions whose time passed on the rail.
+
+        (Nothing of the sequence acts on the rail: a separation, jettison or despin timed
+        there happens at rail clear, and a program attitude starts then.) Returns (mode, y).
+        """
+        for bp, action, name in sorted(self._sequence_breakpoints(mode)):
+            if bp <= t + TIME_EPS and action in ('separate', 'jettison', 'despin'):
+                mode, y = self._apply_action(action, name, t, list(y), mode, height, 'time')
+        if self.sequence.program is not None:
+            mode, y = self._program_at(t, y, mode)
+            if mode.program is not None:
+                self._add_pending(Event('program', t, height, 'start'), mode)
+        return mode, y
+
     def _program_at(self, t, y, mode):
         """
         Return (mode, y) with the programmed attitude applied at t [s] if it is active then.
@@ -839,10 +855,8 @@ class Flight:
             new.kind = 'free'
             y_new = self.model.rail_to_free(te, y, mode)
             self._add_pending(Event('rail_clear', te, d.height, '', self._speed(d)), new)
-            if self.sequence.program is not None:
-                new, y_new = self._program_at(te, y_new, new)
-                if new.program is not None:
-                    self._add_pending(Event('program', te, d.height, 'start'), new)
+            if self.sequence is not NO_SEQUENCE:
+                new, y_new = self._sequence_due(te, y_new, new, d.height)
             # canopy timers that fired on the rail deploy now
             for c in self._canopy_cfg.values():
                 if 'time' in c.triggers and new.t_ign + c.time <= te + TIME_EPS and \
