@@ -17,7 +17,7 @@ PACKAGE = REPO / 'forrocket_ros'
 # Lowest first. Each entry: the modules / subpackages of one rank.
 LAYERS = (
     ('errors', 'constants'),        # domain exceptions, frozen physical constants
-    ('core',),                      # flight physics: frames ... flight, iip, state types
+    ('core',),                      # flight physics: frames ... flight, staging, iip, state
     ('sensors', 'avionics'),        # sensor models; example flight-software logic (independent)
     ('config',),                    # schema dataclasses, validated reading, the readers
     ('simulation',),                # rclpy-free loop (Flight + sensors), pacing

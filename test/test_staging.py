@@ -412,3 +412,34 @@ def test_actions_timed_on_the_rail_happen_at_rail_clear(tmp_path):
     # stack 110 kg at ignition; at rail clear: 40 kg (upper) + 1 kg (cover) gone
     lower = staged.body('stage1').truth()
     assert lower.mass == pytest.approx(110.0 - 41.0 - 3.0 * 1.0, abs=1e-9)
+
+
+def test_three_stages_each_to_its_own_landing(tmp_path):
+    import copy
+    import yaml
+    data = yaml.safe_load(YAML.read_text())
+    kick = copy.deepcopy(data['stages'][1])
+    kick['name'] = 'kick'
+    kick['vehicle']['mass'] = {'inert': 6.0, 'propellant': 2.0}
+    kick['ignition'] = {'trigger': 'separation', 'delay': 0.5}
+    kick['recovery'] = {'canopies': [{'name': 'kick_chute', 'cd_s': 1.0, 'trigger': 'apogee'}]}
+    del kick['despin_time']
+    data['stages'][1]['separation'] = {'trigger': 'burnout', 'delay': 2.0}
+    data['stages'].append(kick)
+    p = tmp_path / 'three.yaml'
+    p.write_text(yaml.safe_dump(data))
+    cfg = load_config(p)
+    booster, sustainer, top = cfg.stages
+    assert sustainer.vehicle.inert_mass == 20.0 + 8.0
+    assert sustainer.sequence.separation.upper_mass == 8.0
+    assert booster.vehicle.inert_mass == 12.0 + 27.0 + 8.0
+    assert cfg.avionics_stage == 1            # as the file says (sustainer)
+    staged = StagedFlight(cfg)
+    evs = fly(staged, dt=10.0)
+    assert staged.landed and staged.names == ['booster', 'sustainer', 'kick']
+    sep2 = first(evs, 'sustainer', 'separation')
+    assert sep2.t == pytest.approx(first(evs, 'sustainer', 'burnout').t + 2.0, abs=1e-9)
+    assert first(evs, 'kick', 'ignition').t == pytest.approx(sep2.t + 0.5, abs=1e-9)
+    assert staged.body('kick').truth().mass == pytest.approx(6.0, abs=1e-9)
+    for body in staged.names:
+        assert first(evs, body, 'landing').height == pytest.approx(20.0, abs=1e-6)
