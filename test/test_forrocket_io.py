@@ -88,7 +88,7 @@ def test_parachutes_and_constant_blocks(sample_copy):
     path = sample_copy('sample_param_rocket.json', 'Enable CA File', False)
     cfg = load_config(path)
     primary, secondary = cfg.recovery.canopies
-    assert primary.triggers == ('apogee', 'time') and primary.time == 30.0
+    assert primary.triggers == ('apogee',)      # forced apogee open: Open Time ignored
     assert primary.cd_s == 0.3 and secondary.cd_s == 1.3 and secondary.mode == 'add'
     assert cfg.engine.thrust(5.0) == 5780.0 and cfg.engine.thrust(13.8) == 0.0
     assert cfg.engine.mass_flow(1.0) == 3.0
@@ -96,12 +96,11 @@ def test_parachutes_and_constant_blocks(sample_copy):
 
 
 @pytest.mark.parametrize('name, key, value', [
-    ('sample_sequence_of_event.json', 'Enable Stage Separation', True),
-    ('sample_sequence_of_event.json', 'Enable Fairing Jettson', True),
-    ('sample_sequence_of_event.json', 'Enable Despin Control', True),
+    ('sample_sequence_of_event.json', 'Enable Stage Separation', True),   # no stage above
+    ('sample_sequence_of_event.json', 'Enable Program Attitude', True),
     ('sample_param_rocket.json', 'Enable Program Attitude', True),
-    (SOLVER, 'Number of Stage', 2),
-    (SOLVER, 'Launch Condition.East Velocity [m/s]', 3.0),
+    (SOLVER, 'Number of Stage', 4),
+    (SOLVER, 'Number of Stage', True),
 ])
 def test_unsupported_enabled_features_rejected(sample_copy, name, key, value):
     path = sample_copy(name, key, value)

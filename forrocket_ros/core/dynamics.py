@@ -69,15 +69,19 @@ class Mode:
     of deployed canopies ``(name, t_deploy, t_inflate, t_full, cd_s, t_release)`` [s, m^2];
     ``fixed``: the Earth-fixed pose ``(r_ecef, C^BE)`` for kind 'fixed'; ``landed``;
     the propellant budget: ``prop_m0`` [kg] left at ``prop_t0`` [s], when the table's
-    cumulative burnt mass was ``prop_base`` [kg]. Faults (``config.faults``):
-    ``thrust_scale`` [-] multiplies the vacuum thrust; ``t_dir`` replaces the configured
-    thrust direction (body FRD unit vector) when not None.
+    cumulative burnt mass was ``prop_base`` [kg]; ``m_drop`` [kg]: inert mass shed so far
+    (stage separation, fairing jettison); ``t_burnout`` [s] or None; ``done``: names of
+    the sequence actions already applied (separation, jettison, despin); ``program``: None,
+    or ``(mid, c0)`` while a programmed attitude drives the rotation (``mid`` [s, flight
+    clock]: the table interval in use; ``c0`` [s]: simulation time of the clock's zero).
+    Faults (``config.faults``): ``thrust_scale`` [-] multiplies the vacuum thrust; ``t_dir``
+    replaces the configured thrust direction (body FRD unit vector) when not None.
     A Mode is never changed once a segment of flight uses it: changes make a copy.
     """
 
     __slots__ = ('kind', 't_ign', 'burning', 'throttle', 'apogee', 'canopies', 'fixed',
                  'burned_out', 'landed', 'prop_t0', 'prop_m0', 'prop_base', 'thrust_scale',
-                 't_dir')
+                 't_dir', 'm_drop', 't_burnout', 'done', 'program')
 
     def __init__(self, kind, fixed=None):
         """Create a mode of the given kind (see the class docstring)."""
@@ -95,6 +99,10 @@ class Mode:
         self.prop_base = 0.0
         self.thrust_scale = 1.0     # fault: vacuum thrust factor (mass flow unchanged) [-]
         self.t_dir = None           # fault: thrust direction, body FRD unit vector (None: config)
+        self.m_drop = 0.0
+        self.t_burnout = None
+        self.done = frozenset()
+        self.program = None
 
     def copy(self):
         """Return an independent Mode with the same fields (all of them immutable values)."""
@@ -241,6 +249,7 @@ class VehicleModel:
         self.wind = config.wind
         self.has_wind = not isinstance(config.wind, NoWind)
         self.j2 = config.solver.gravity == 'j2'
+        self.program = None          # a sequence.ProgramAttitude (set by the flight)
 
     # ------------------------------------------------------------------ propellant
 
@@ -414,7 +423,7 @@ class VehicleModel:
             thrust = mdot = 0.0
             ca = self.ca_bo_t(mach)
             mp = mode.prop_m0
-        mass = self.m_inert + mp
+        mass = self.m_inert - mode.m_drop + mp
         if mp == self._mp_key and self._mp_by_mass:
             xcg, ixx, iyy, izz = self._mp_value      # (mass_properties' own reuse, inlined)
         else:
@@ -466,6 +475,8 @@ class VehicleModel:
                  0.5 * (q * q0 - p * q1 + r * q3),
                  0.5 * (-p * q0 - q * q1 - r * q2),
                  pd, qd, rd]
+        if mode.program is not None:
+            pd, qd, rd = self._program(t, mode, deriv, (q0, q1, q2, q3))
         if not full:
             return deriv
         sfx = c00 * ax + c01 * ay + c02 * az     # specific force (non-gravitational), body
@@ -483,6 +494,14 @@ class VehicleModel:
             lat, lon, h, temp, pa, rho, a_snd, wind_ned, vair, mach, qdyn, alpha, beta, thrust,
             mdot, mass, mp, xcg, c_bi, (p, q, r), (pd, qd, rd), (sfx, sfy, sfz), (gx, gy, gz),
             deriv, cds)
+
+    def _program(self, t, mode, deriv, q_now):
+        """Put the programmed attitude's dq/dt and domega/dt into deriv; return domega/dt."""
+        mid, c0 = mode.program
+        dq, dw = self.program.rates(t, c0, mid, self.c_ne_pad, q_now)
+        deriv[6:10] = dq
+        deriv[10:13] = dw
+        return dw
 
     def free_state(self, r_eci, v_eci, q_bi, omega_b):
         """Return the free-flight state list from ECI r [m], v [m/s], q_BI, w [rad/s]."""
@@ -537,7 +556,7 @@ class VehicleModel:
         thrust, mdot = self.engine(t, mode, pa) if on_rail else (0.0, 0.0)
         ca = (self.ca_t if mode.burning else self.ca_bo_t)(mach)
         mp = self.propellant(t, mode)
-        mass = self.m_inert + mp
+        mass = self.m_inert - mode.m_drop + mp
         # gravity plus centrifugal (rotating frame), along the rail
         gx, gy, gz = self.gravity(xe, ye, ze)
         w2 = OMEGA_E * OMEGA_E
