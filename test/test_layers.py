@@ -83,7 +83,7 @@ def rank(module):
         return None     # the package __init__: a docstring and __version__
     for i, layer in enumerate(LAYERS):
         if parts[1] in layer:
-            return i, parts[1]
+            return i, ('root' if i == 0 else parts[1])   # the root modules: one group
     raise AssertionError(f'{module}: not in any layer of test_layers.LAYERS; add it there')
 
 
