@@ -16,6 +16,7 @@ Modes:
   DENIED), enable, release (expect ACCEPTED), the same release again as a retransmission
   (confirmation 1: ACCEPTED, no second deployment), and an unsupported command. It runs until
   the bridge reports 'landing' (STATUSTEXT) and ``--after-landing`` more sensors arrived.
+  ``--answer-every N`` answers only every N-th HIL_SENSOR (PX4 integrating N samples).
 With ``--prime`` it sends one HIL_ACTUATOR_CONTROLS right after connecting, so the bridge
 can engage lockstep before its first HIL_SENSOR (no free-running start).
 
@@ -154,6 +155,8 @@ def run_lockstep(peer, args):
                 m2 = peer.recv(max(0.0, hold_end - time.monotonic()))
                 if m2 is not None and m2.get_type() == 'HIL_SENSOR':
                     peer.obs['violations'] += 1
+        if args.answer_every > 1 and n % args.answer_every:
+            continue                  # an autopilot integrating several samples per answer
         peer.answer(msg.time_usec)
         if not parachute_done and past_apogee(peer):
             parachute_done = True
@@ -335,6 +338,9 @@ def main(argv=None):
     ap.add_argument('--seconds', type=float, default=3.0)
     ap.add_argument('--sensors', type=int, default=0)
     ap.add_argument('--probe-every', type=int, default=0)
+    ap.add_argument('--answer-every', type=int, default=1,
+                    help='lockstep: answer only every N-th HIL_SENSOR (as PX4 with an '
+                         'IMU_INTEG_RATE below the HIL_SENSOR rate)')
     ap.add_argument('--probe-delay', type=float, default=0.02)
     ap.add_argument('--parachute', action='store_true')
     ap.add_argument('--after-landing', type=int, default=50)

@@ -198,7 +198,10 @@ def test_pad_stream_over_udp_matches_the_pad(tmp_path):
     atm = Atmosphere(H)
     assert mean(baros, 11) == pytest.approx(atm.pressure[0] / 100.0, abs=0.05)
     assert mean(baros, 12) == pytest.approx(H, abs=0.5)
-    assert mean(baros, 13) == pytest.approx(atm.temperature_in_celsius[0], abs=0.05)
+    # the one temperature field carries the IMU die temperature (PX4 applies it to every
+    # sensor of the message); the air temperature goes to ROS only
+    assert all(r[13] == sim.config.sensors.imu.temperature for r in sensors)
+    assert atm.temperature_in_celsius[0] < 20.0
 
     # HIL_GPS: degE7, mm above MSL (ellipsoid - geoid), UTC = epoch + sim time
     gps = obs['gps']

@@ -57,7 +57,8 @@ def test_hil_sensor_units_and_roundtrip():
     assert f['xmag'] == pytest.approx(0.30) and f['zmag'] == pytest.approx(0.35)   # gauss
     assert f['ymag'] == pytest.approx(-0.03)
     assert f['abs_pressure'] == pytest.approx(954.60)               # hPa
-    assert f['pressure_alt'] == 498.7 and f['temperature'] == 12.5
+    # one temperature field: the IMU die temperature (PX4 uses it for IMU, baro and mag)
+    assert f['pressure_alt'] == 498.7 and f['temperature'] == 31.0
     m = roundtrip(mavlink.MAVLink_hil_sensor_message(**f))
     assert m.get_type() == 'HIL_SENSOR'
     for k, v in f.items():
@@ -108,9 +109,29 @@ def test_hil_gps_no_fix_and_saturation():
                                       vel_ned=NAN3))
     assert f['fix_type'] == 1 and f['eph'] == 65535 and f['epv'] == 65535
     assert f['vel'] == 65535 and f['cog'] == 65535 and (f['lat'], f['lon']) == (0, 0)
-    f, clipped = encode.hil_gps_fields(gnss(vel_ned=(0.0, 0.0, -400.0)))
-    assert f['vd'] == -32768 and 'vd' in clipped                    # int16 cm/s limit
     roundtrip(mavlink.MAVLink_hil_gps_message(**f))
+
+
+@pytest.mark.parametrize('vel_ned', [(0.0, 0.0, -327.68), (0.0, 0.0, -400.0),
+                                     (330.0, 0.0, 0.0), (0.0, -1000.0, 5.0)])
+def test_hil_gps_velocity_beyond_int16_goes_out_as_no_fix(vel_ned):
+    """No saturated velocity presented as valid: PX4 takes every HIL_GPS velocity as valid."""
+    f, clipped = encode.hil_gps_fields(gnss(vel_ned=vel_ned))
+    assert clipped == (encode.VELOCITY_OUT_OF_RANGE,)
+    assert f['fix_type'] == 1 and (f['vn'], f['ve'], f['vd']) == (0, 0, 0)
+    assert f['eph'] == f['epv'] == f['vel'] == f['cog'] == 65535 and f['lat'] == 0
+    roundtrip(mavlink.MAVLink_hil_gps_message(**f))
+
+
+def test_hil_gps_velocity_at_the_int16_limit_is_sent():
+    f, clipped = encode.hil_gps_fields(gnss(vel_ned=(-327.67, 327.67, -327.67)))
+    assert clipped == () and f['fix_type'] == 3
+    assert (f['vn'], f['ve'], f['vd']) == (-32767, 32767, -32767)
+
+
+def test_hil_sensor_temperature_without_an_imu_is_the_barometers():
+    f = encode.hil_sensor_fields(1.5, None, BARO)
+    assert f['temperature'] == 12.5 and f['fields_updated'] == encode.BARO_BITS
 
 
 @pytest.mark.parametrize('psi, theta, phi', [

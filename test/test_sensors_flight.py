@@ -89,8 +89,10 @@ def test_pad_pressure_is_the_standard_atmosphere(pad_run):
 
 
 def test_pad_gnss_position_is_the_pad(pad_run):
-    # 40 fixes released by 4 s (t = 0 .. 3.9 s): mean standard errors 1.5/sqrt(40) = 0.24 m
-    # horizontal, 0.47 m vertical; tolerance 5 sigma: 1.2 m / 2.4 m.
+    # 40 fixes released by 4 s (t = 0 .. 3.9 s). The default position error is Gauss-Markov
+    # with tau = 300 s: over 4 s it is one draw of sigma 1.5 m per horizontal axis, 3 m
+    # vertically (tolerance 5 sigma: 7.5 m / 15 m) that moves little: the spread over the 40
+    # fixes is about sigma sqrt(4 s / 300 s) = 0.17 m / 0.35 m (tolerance 0.6 m / 1.2 m).
     config, truth, samples = pad_run
     gnss = [s for s in samples if isinstance(s, GnssSample)]
     assert len(gnss) == 40 and all(s.fix for s in gnss)
@@ -99,8 +101,10 @@ def test_pad_gnss_position_is_the_pad(pad_run):
                                          math.degrees(launch.longitude), launch.height)
                     for s in gnss])
     mean = ned.mean(axis=0)
-    assert math.hypot(mean[0], mean[1]) < 1.2
-    assert abs(mean[2]) < 2.4
+    assert math.hypot(mean[0], mean[1]) < 7.5
+    assert abs(mean[2]) < 15.0
+    spread = ned.std(axis=0)
+    assert spread[0] < 0.6 and spread[1] < 0.6 and spread[2] < 1.2, spread
     assert all(s.t_available == pytest.approx(s.t + 0.1) for s in gnss)
 
 

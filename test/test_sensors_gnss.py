@@ -45,11 +45,13 @@ def ned_of(sample):
 
 
 def test_pad_position_within_noise_and_covariance():
-    # Default receiver (1.5 m horizontal, 3 m vertical per axis, white). 2000 epochs: mean
-    # standard errors 0.034 m / 0.067 m, tolerance 0.25 m / 0.4 m (6-7 sigma); per-axis
-    # sigma (relative standard error 1.6 %) within 8 %.
+    # White position error (1.5 m horizontal, 3 m vertical per axis; the default sigmas with
+    # position_correlation_time 0). 2000 epochs: mean standard errors 0.034 m / 0.067 m,
+    # tolerance 0.25 m / 0.4 m (6-7 sigma); per-axis sigma (relative standard error 1.6 %)
+    # within 8 %.
     truths = [pad_truth(t=k / 10.0) for k in range(2000)]
-    samples = measure_all(GnssConfig(), truths)
+    white = dataclasses.replace(GnssConfig(), position_correlation_time=0.0)
+    samples = measure_all(white, truths)
     assert all(s.fix for s in samples)
     ned = np.array([ned_of(s) for s in samples])
     assert np.abs(np.mean(ned[:, :2], axis=0)).max() < 0.25
@@ -154,3 +156,30 @@ def test_correlated_position_error():
     x = north - north.mean()
     phi = np.dot(x[:-1], x[1:]) / np.dot(x, x)
     assert phi == pytest.approx(math.exp(-0.1 / 30.0), abs=0.004)
+
+
+def test_default_position_error_is_correlated_over_minutes():
+    # The default receiver: Gauss-Markov position error, tau = 300 s (real receivers' errors
+    # are correlated over minutes; white metres of noise fail PX4's on-ground drift checks).
+    cfg = GnssConfig()
+    assert cfg.position_correlation_time == 300.0
+    # Stationary from the first epoch: the first fix of 600 independent receivers (seeds)
+    # has sigma 1.5 / 1.5 / 3 m (relative standard error 1/sqrt(1200) = 2.9 %; within 12 %)
+    # and zero mean (standard error 0.06 / 0.12 m; within 0.3 / 0.6 m).
+    first = np.array([ned_of(measure_all(cfg, [pad_truth()], seed=k)[0]) for k in range(600)])
+    assert np.std(first, axis=0) == pytest.approx([1.5, 1.5, 3.0], rel=0.12)
+    assert np.abs(first.mean(axis=0)) == pytest.approx([0.0, 0.0, 0.0], abs=0.6)
+    assert np.abs(first[:, :2].mean(axis=0)).max() < 0.3
+    # Drift: the change over dt has sigma s sqrt(2 (1 - exp(-dt / tau))): over 1 s 0.122 m
+    # horizontally, 0.245 m vertically (white: 2.1 / 4.2 m). 3000 s of one receiver, 3000
+    # one-second differences (increments of a GM process over disjoint spans are nearly
+    # independent: relative standard error ~1.3 %; within 10 %).
+    samples = measure_all(cfg, [pad_truth(t=k / 10.0) for k in range(30001)], seed=3)
+    ned = np.array([ned_of(s) for s in samples[::10]])
+    step = np.diff(ned, axis=0)
+    k = math.sqrt(2.0 * (1.0 - math.exp(-1.0 / 300.0)))
+    assert np.std(step, axis=0) == pytest.approx([1.5 * k, 1.5 * k, 3.0 * k], rel=0.10)
+    # PX4's pre-flight drift check (EKF2_REQ_HDRIFT 0.1 m/s, EKF2_REQ_VDRIFT 0.2 m/s on a
+    # filtered rate): the 10 s drift rate stays well under them
+    rate = np.abs(ned[10:] - ned[:-10]) / 10.0
+    assert np.percentile(rate[:, :2], 99) < 0.1 and np.percentile(rate[:, 2], 99) < 0.2

@@ -50,6 +50,7 @@ TIME_EPS = 1e-9              # [s]
 MAV_CMD_DO_PARACHUTE = mavlink.MAV_CMD_DO_PARACHUTE                  # 208
 MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM  # 400
 MAV_CMD_MISSION_START = mavlink.MAV_CMD_MISSION_START                # 300
+MAV_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL  # 511
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
@@ -64,7 +65,10 @@ BRIDGE_COUNTERS = (
     'retransmissions',
     'commands_not_for_us', 'deploys', 'launches', 'throttle_set', 'throttle_refused',
     'peer_heartbeats', 'ignored_messages', 'handler_errors', 'clipped_fields',
+    'imu_samples_averaged', 'lockstep_adaptations', 'gps_velocity_out_of_range',
+    'message_interval_set',
 )
+MAX_ANSWER_EVERY = 16        # 'adapt' learns at most one answer per this many HIL_SENSORs
 
 
 def _choice(name, value, choices, source, key):
@@ -79,8 +83,12 @@ class BridgeParams:
     Bridge settings (all optional; defaults in brackets; see docs/MAVLINK.md).
 
     ``lockstep`` ['auto'] 'auto' engages on HIL_ACTUATOR_CONTROLS carrying the lockstep flag,
-    'on' on any, 'off' never. ``lockstep_timeout`` [1.0 s wall], ``on_timeout`` ['wait'] or
-    'freerun' or 'abort'. ``state_rate`` [50 Hz] HIL_STATE_QUATERNION rate (0 off).
+    'on' on any, 'off' never. ``lockstep_timeout`` [1.0 s wall], ``on_timeout`` ['adapt']
+    or 'wait' or 'freerun' or 'abort'. ``sensor_rate`` [250 Hz] HIL_SENSOR rate: the IMU
+    samples of each 1/sensor_rate interval are averaged into one HIL_SENSOR (PX4 SITL
+    integrates at IMU_INTEG_RATE = 250 Hz and answers once per integrated sample); 0 = one
+    per IMU sample. ``state_rate`` [50 Hz] HIL_STATE_QUATERNION rate (0 off; the peer may
+    change it with MAV_CMD_SET_MESSAGE_INTERVAL).
     ``geoid_separation`` [0 m] MSL = ellipsoidal height - this. ``epoch_offset`` [0 s] added
     to the UTC-meaning timestamps. ``system_id``/``component_id`` [1/1] of the simulator.
     ``parachute_enabled`` [False] DO_PARACHUTE's enable state at start. Actuator channels
@@ -93,7 +101,8 @@ class BridgeParams:
 
     lockstep: str = 'auto'
     lockstep_timeout: float = 1.0
-    on_timeout: str = 'wait'
+    on_timeout: str = 'adapt'
+    sensor_rate: float = 250.0
     state_rate: float = 50.0
     geoid_separation: float = 0.0
     epoch_offset: float = 0.0
@@ -151,13 +160,16 @@ class BridgeParams:
     def validate(self, source='<mavlink>', prefix=''):
         """Raise ConfigError naming the first bad setting."""
         _choice('lockstep', self.lockstep, ('auto', 'on', 'off'), source, prefix + 'lockstep')
-        _choice('on_timeout', self.on_timeout, ('wait', 'freerun', 'abort'), source,
+        _choice('on_timeout', self.on_timeout, ('adapt', 'wait', 'freerun', 'abort'), source,
                 prefix + 'on_timeout')
         _choice('throttle_mapping', self.throttle_mapping, ('unipolar', 'bipolar'), source,
                 prefix + 'throttle_mapping')
         if not self.lockstep_timeout > 0.0:
             raise ConfigError(source, prefix + 'lockstep_timeout', self.lockstep_timeout,
                               'must be > 0 [s]')
+        if not 0.0 <= self.sensor_rate <= 10000.0:
+            raise ConfigError(source, prefix + 'sensor_rate', self.sensor_rate,
+                              'must be in 0..10000 [Hz] (0 = every IMU sample)')
         if not 0.0 <= self.state_rate <= 10000.0:
             raise ConfigError(source, prefix + 'state_rate', self.state_rate,
                               'must be in 0..10000 [Hz] (0 = off)')
@@ -186,7 +198,10 @@ class BridgeParams:
 PARAMETER_DOCS = {
     'lockstep': "'auto' (engage on HIL_ACTUATOR_CONTROLS with the lockstep flag), 'on', 'off'",
     'lockstep_timeout': 'wall seconds without a HIL_ACTUATOR_CONTROLS answer = a stall [s]',
-    'on_timeout': "on a lockstep stall: 'wait', 'freerun' or 'abort'",
+    'on_timeout': "on a lockstep stall: 'adapt' (peer alive: await every n-th HIL_SENSOR), "
+                  "'wait', 'freerun' or 'abort'",
+    'sensor_rate': 'HIL_SENSOR rate [Hz]: IMU samples averaged per interval (match PX4 '
+                   'IMU_INTEG_RATE, 250 Hz in SITL); 0 = one per IMU sample',
     'state_rate': 'HIL_STATE_QUATERNION (truth) rate [Hz], 0 = off',
     'geoid_separation': 'geoid height above the ellipsoid; MSL = h_ellipsoid - this [m]',
     'epoch_offset': 'added to HIL_GPS time_usec and SYSTEM_TIME (UTC fields) [s]',
@@ -223,8 +238,9 @@ class CommandHandler:
     does nothing. Anything else: UNSUPPORTED.
     """
 
-    def __init__(self, sim, params, log, counters):
+    def __init__(self, sim, params, log, counters, set_interval=None):
         self.sim = sim
+        self._set_interval = set_interval   # (message id, interval [us]) -> MAV_RESULT
         self.parachute_enabled = bool(params.parachute_enabled)
         self.ignition_armed = False
         self.deployed = []          # canopy names out, in order (from events and commands)
@@ -253,6 +269,8 @@ class CommandHandler:
             result = self._arm(cmd)
         elif cmd.command == MAV_CMD_MISSION_START:
             result = self._launch('MISSION_START')
+        elif cmd.command == MAV_CMD_SET_MESSAGE_INTERVAL and self._set_interval is not None:
+            result = self._set_interval(cmd.params[0], cmd.params[1])
         else:
             result = UNSUPPORTED
         self._results[key] = result
@@ -348,7 +366,8 @@ class MavlinkBridge:
         self._log = log if log is not None else logging.getLogger('forrocket_ros.mavlink')
         self._clock = clock
         self.counters = dict.fromkeys(BRIDGE_COUNTERS, 0)
-        self.commands = CommandHandler(sim, self.params, self._log, self.counters)
+        self.commands = CommandHandler(sim, self.params, self._log, self.counters,
+                                       set_interval=self._set_message_interval)
         self._connection_changed = False
         self.link = Link(url, system_id=self.params.system_id,
                          component_id=self.params.component_id, log=self._log.info,
@@ -374,6 +393,14 @@ class MavlinkBridge:
         self._throttle = None
         self.last_actuators = None
         self.peer_system = None
+        self._sensor_period = 1.0 / p.sensor_rate if p.sensor_rate > 0 else 0.0
+        self._k_sensor = 0
+        self._next_sensor = 0.0        # clock time [s] of the next HIL_SENSOR (sensor_rate)
+        self._imu_sum = None           # IMU samples of the current HIL_SENSOR interval
+        self._answer_every = 1         # HIL_SENSORs per lockstep answer (learned by 'adapt')
+        self._since_answer = 0         # HIL_SENSORs sent since the last answer
+        self._last_rx = None           # wall time of the last message from the peer
+        self._answers_engaged = 0      # lockstep answers since lockstep engaged
 
     # ------------------------------------------------------------------ public
     def counters_snapshot(self):
@@ -461,6 +488,10 @@ class MavlinkBridge:
             if last_stamp is None or stamp > last_stamp:
                 last_stamp = stamp
             if isinstance(item, ImuSample):
+                if self._sensor_period > 0.0:
+                    item = self._average_imu(stamp, item)
+                    if item is None:
+                        continue
                 if imu is not None:
                     self._send_sensor(*imu)
                 imu = (stamp, item)
@@ -475,6 +506,8 @@ class MavlinkBridge:
                                                    geoid_separation=p.geoid_separation,
                                                    time_offset_usec=self._gps_offset)
                 self.counters['clipped_fields'] += len(clipped)
+                if encode.VELOCITY_OUT_OF_RANGE in clipped:
+                    self.counters['gps_velocity_out_of_range'] += 1
                 self._send(mavlink.MAVLink_hil_gps_message(**f))
                 self.counters['hil_gps_sent'] += 1
             elif isinstance(item, Truth):
@@ -566,6 +599,75 @@ class MavlinkBridge:
     def _send(self, msg):
         return self.link.send(msg)
 
+    def _average_imu(self, stamp, s):
+        """
+        Fold IMU sample ``s`` (clock time ``stamp`` [s]) into the current HIL_SENSOR interval.
+
+        Returns None inside the interval; at its end (the first sample at or after the next
+        ``k / sensor_rate`` instant) the mean specific force [m/s^2] and rate [rad/s] of the
+        interval's samples (what an integrating autopilot takes from them: delta-v / dt,
+        delta-angle / dt), saturation if any sample saturated, the last die temperature.
+        """
+        acc = self._imu_sum
+        if acc is None:
+            acc = self._imu_sum = [0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0, False, False]
+        a = s.accel
+        if a[0] == a[0] and a[1] == a[1] and a[2] == a[2] and max(map(abs, a)) < math.inf:
+            acc[0] += 1
+            acc[1] += a[0]
+            acc[2] += a[1]
+            acc[3] += a[2]
+        g = s.gyro
+        if g[0] == g[0] and g[1] == g[1] and g[2] == g[2] and max(map(abs, g)) < math.inf:
+            acc[4] += 1
+            acc[5] += g[0]
+            acc[6] += g[1]
+            acc[7] += g[2]
+        acc[8] = acc[8] or s.accel_saturated
+        acc[9] = acc[9] or s.gyro_saturated
+        if stamp + TIME_EPS < self._next_sensor:
+            return None
+        self._imu_sum = None
+        while self._next_sensor <= stamp + TIME_EPS:
+            self._k_sensor += 1
+            self._next_sensor = self._k_sensor * self._sensor_period
+        self.counters['imu_samples_averaged'] += max(acc[0], acc[4])
+        nan3 = (math.nan, math.nan, math.nan)
+        n = acc[0]
+        accel = (acc[1] / n, acc[2] / n, acc[3] / n) if n else nan3
+        n = acc[4]
+        gyro = (acc[5] / n, acc[6] / n, acc[7] / n) if n else nan3
+        return ImuSample(s.t, accel, gyro, acc[8], acc[9], s.temperature)
+
+    def _set_message_interval(self, message_id, interval_us):
+        """
+        MAV_CMD_SET_MESSAGE_INTERVAL: HIL_STATE_QUATERNION (115) only; return MAV_RESULT.
+
+        ``interval_us`` [us]: > 0 sets the rate 1e6 / interval (at most 10 kHz), 0 restores
+        ``state_rate``, -1 stops it. PX4 asks for 115 at 200 Hz when it connects. Other
+        message ids are UNSUPPORTED (their rates follow the sensors).
+        """
+        if message_id != mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
+            return UNSUPPORTED
+        if interval_us != interval_us:
+            return DENIED
+        if interval_us == -1.0:
+            period = math.inf
+        elif interval_us == 0.0:
+            rate = self.params.state_rate
+            period = 1.0 / rate if rate > 0 else math.inf
+        elif 100.0 <= interval_us <= 1.0e9:
+            period = interval_us * 1.0e-6
+        else:
+            return DENIED
+        self._state_period = period
+        self._k_state = 0 if period == math.inf else math.ceil(self.sim.t / period)
+        self._next_state = self._k_state * period if period < math.inf else math.inf
+        self.counters['message_interval_set'] += 1
+        rate = 'off' if period == math.inf else f'{1.0 / period:g} Hz'
+        self._log.info(f'MAVLink: HIL_STATE_QUATERNION at {rate} (SET_MESSAGE_INTERVAL)')
+        return ACCEPTED
+
     def _send_sensor(self, stamp, imu):
         f = encode.hil_sensor_fields(stamp, imu, self._fresh_baro, self._fresh_mag, self._hold)
         if self._fresh_baro is not None or self._fresh_mag is not None:
@@ -575,8 +677,10 @@ class MavlinkBridge:
         self._send(mavlink.MAVLink_hil_sensor_message(**f))
         self.counters['hil_sensor_sent'] += 1
         if imu is not None and self.lockstep_engaged and self.link.connected:
-            self._awaiting = f['time_usec']
-            self._await_since = self._clock()
+            self._since_answer += 1
+            if self._since_answer >= self._answer_every:
+                self._awaiting = f['time_usec']
+                self._await_since = self._clock()
 
     def _on_event(self, stamp, event):
         self.commands.note_event(event)
@@ -596,10 +700,16 @@ class MavlinkBridge:
             stall_at = self._await_since + p.lockstep_timeout
             if now >= stall_at:
                 self.counters['lockstep_stalls'] += 1
-                self._log.warning(
-                    f'MAVLink lockstep stall: no HIL_ACTUATOR_CONTROLS for '
-                    f'{p.lockstep_timeout:g} s after HIL_SENSOR at {self._awaiting} us '
-                    f'(on_timeout={p.on_timeout})')
+                alive = self._last_rx is not None and now - self._last_rx < p.lockstep_timeout
+                answered = self._answers_engaged > 0
+                adapt = (p.on_timeout == 'adapt' and self.link.connected
+                         and self._answer_every < MAX_ANSWER_EVERY)
+                self._log.warning(self._stall_text(now, alive, answered, adapt))
+                if adapt:
+                    self._answer_every += 1
+                    self.counters['lockstep_adaptations'] += 1
+                    self._awaiting = None       # step on; await the n-th HIL_SENSOR
+                    return True
                 if p.on_timeout == 'abort':
                     self.aborted = True
                     return False
@@ -617,12 +727,37 @@ class MavlinkBridge:
             self.poll(max(wait, 0.0))
         return True
 
+    def _stall_text(self, now, alive, answered, adapt):
+        """Return the warning of a lockstep stall, naming the likely cause."""
+        p = self.params
+        rate = f'{p.sensor_rate:g} Hz' if p.sensor_rate > 0 else 'every IMU sample'
+        head = (f'MAVLink lockstep stall: no HIL_ACTUATOR_CONTROLS for '
+                f'{p.lockstep_timeout:g} s after HIL_SENSOR at {self._awaiting} us '
+                f'(on_timeout={p.on_timeout}): ')
+        silent = ('nothing received yet' if self._last_rx is None
+                  else f'last message {now - self._last_rx:.1f} s ago')
+        if alive or answered:
+            cause = (f'the peer answered {self._answers_engaged} HIL_SENSORs, now not this '
+                     f'one ({silent}). Likely it answers once per integration period longer '
+                     f'than the HIL_SENSOR interval: PX4 answers once per IMU_INTEG_RATE '
+                     f'period (250 Hz in SITL), the bridge sends HIL_SENSOR at {rate} '
+                     f"(sensor_rate): set sensor_rate to PX4's IMU_INTEG_RATE. Else the "
+                     f'peer hangs or is paused')
+        else:
+            cause = (f'{silent}; the peer never answered since lockstep engaged: it stopped, '
+                     f'hangs, is paused, or answers less often than every HIL_SENSOR (PX4: '
+                     f'once per IMU_INTEG_RATE period; HIL_SENSOR at {rate}, sensor_rate)')
+        if adapt:
+            cause += f'; adapting: awaiting every {self._answer_every + 1}-th HIL_SENSOR'
+        return head + cause
+
     def _disengage(self, why):
         if self.lockstep_engaged:
             self.counters['lockstep_disengagements'] += 1
             self._log.info(f'MAVLink lockstep off ({why}): free-running')
         self.lockstep_engaged = False
         self._awaiting = None
+        self._since_answer = 0
 
     def _on_connection(self, connected):
         self._connection_changed = True
@@ -631,6 +766,7 @@ class MavlinkBridge:
 
     # ------------------------------------------------------------------ receiving
     def _on_message(self, msg):
+        self._last_rx = self._clock()
         try:
             mtype = msg.get_type()
             if mtype == 'HIL_ACTUATOR_CONTROLS':
@@ -670,6 +806,7 @@ class MavlinkBridge:
         elif p.lockstep == 'on' or (p.lockstep == 'auto' and act.lockstep):
             if not self.lockstep_engaged:
                 self.lockstep_engaged = True
+                self._answers_engaged = 0
                 c['lockstep_engagements'] += 1
                 self._log.info('MAVLink lockstep engaged')
         elif self.lockstep_engaged:
@@ -678,6 +815,8 @@ class MavlinkBridge:
             c['unawaited_controls'] += 1      # free-running, or several answers in a row
         elif act.time_usec == 0 or act.time_usec >= self._awaiting:
             self._awaiting = None
+            self._since_answer = 0
+            self._answers_engaged += 1
             c['lockstep_steps'] += 1
         else:
             c['stale_controls'] += 1          # answers an earlier HIL_SENSOR

@@ -41,6 +41,7 @@ NO_FIX = 1                    # GPS_FIX_TYPE_NO_FIX (receiver on, no position)
 UINT16_UNKNOWN = 65535        # HIL_GPS eph / epv / vel / cog "unknown"
 UINT8_UNKNOWN = 255           # satellites_visible unknown
 COG_MIN_SPEED = 0.1           # [m/s] below this ground speed the course is sent as unknown
+VELOCITY_OUT_OF_RANGE = 'vel_ned'   # in ``clipped``: HIL_GPS sent without a fix (see below)
 
 INT16 = (-32768, 32767)
 UINT16 = (0, 65535)
@@ -144,8 +145,10 @@ def hil_sensor_fields(t, imu: Optional[ImuSample], baro: Optional[BaroSample] = 
     (abs_pressure), 11 (pressure_alt), 12 (temperature) from ``baro``; bit 10 (diff_pressure)
     is never set (no pitot). Fields without a fresh sample carry the values in ``hold`` (or 0)
     with their bits clear. Units: FRD m/s^2, rad/s, gauss (field [T] * 1e4), hPa (Pa / 100),
-    pressure altitude [m], degC (barometer's air temperature; the IMU die temperature when
-    there is no barometer value at all).
+    pressure altitude [m], degC: the one ``temperature`` field carries the IMU's die
+    temperature (PX4 takes it for the IMU, the barometer and the magnetometer alike: a board
+    temperature, not the outside air), the barometer's only in a message without an IMU
+    sample.
     """
     bits = 0
     acc = gyro = (0.0, 0.0, 0.0)
@@ -169,7 +172,8 @@ def hil_sensor_fields(t, imu: Optional[ImuSample], baro: Optional[BaroSample] = 
     if b is not None and _all_finite((b.pressure, b.pressure_altitude, b.temperature)):
         pressure = b.pressure
         pressure_alt = b.pressure_altitude
-        temperature = b.temperature
+        if imu is None or not _all_finite((temperature,)):
+            temperature = b.temperature
         if baro is not None:
             bits |= BARO_BITS
     return {
@@ -214,6 +218,12 @@ def hil_gps_fields(sample: GnssSample, t=None, geoid_separation=0.0, gps_id=0,
     (65535 unknown); ``eph``/``epv`` the 1-sigma horizontal / vertical accuracy in cm (as PX4
     reads them; 65535 unknown); ``fix_type`` 3 with a fix, 1 without (then position, velocity
     are 0 and accuracies unknown); ``satellites_visible`` (255 unknown).
+
+    Velocity beyond the int16 cm/s of ``vn/ve/vd`` (327.67 m/s): the receiver measures it
+    (u-blox reports int32 mm/s up to its 515 m/s CoCom limit), but the message cannot carry
+    it, and PX4 takes every HIL_GPS velocity as valid. A saturated velocity would be a wrong
+    value presented as a measurement, so the epoch goes out as ``fix_type`` 1 (no fix, as
+    without a fix above) and ``clipped`` holds ``VELOCITY_OUT_OF_RANGE``.
     """
     clipped = []
 
@@ -234,6 +244,10 @@ def hil_gps_fields(sample: GnssSample, t=None, geoid_separation=0.0, gps_id=0,
                  vel=UINT16_UNKNOWN, vn=0, ve=0, vd=0, cog=UINT16_UNKNOWN)
         return f, tuple(clipped)
     vn, ve, vd = sample.vel_ned
+    if not all(abs(v * 100.0) <= INT16[1] for v in (vn, ve, vd)):
+        f.update(fix_type=NO_FIX, lat=0, lon=0, alt=0, eph=UINT16_UNKNOWN, epv=UINT16_UNKNOWN,
+                 vel=UINT16_UNKNOWN, vn=0, ve=0, vd=0, cog=UINT16_UNKNOWN)
+        return f, (VELOCITY_OUT_OF_RANGE,)
     f['lat'] = put('lat', sample.lat * 1.0e7, INT32, 0)
     f['lon'] = put('lon', sample.lon * 1.0e7, INT32, 0)
     f['alt'] = put('alt', (sample.height - geoid_separation) * 1000.0, INT32, 0)

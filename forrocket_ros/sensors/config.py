@@ -101,6 +101,9 @@ class ImuConfig:
     lever_arm: Vec3 = _param(_ZERO3, 'vec3', 'm',
                              'IMU position relative to the CG, body FRD')
     temperature: float = _param(25.0, 'finite', 'degC', 'die temperature reported')
+    impact_duration: float = _param(
+        0.1, 'nonnegative', 's',
+        'touchdown: the velocity change at landing felt as a half-sine pulse this long; 0 = none')
     accel: TriadConfig = _param(ACCEL_DEFAULT, 'section', '', 'accelerometer errors [m/s^2]')
     gyro: TriadConfig = _param(GYRO_DEFAULT, 'section', '', 'gyro errors [rad/s]')
 
@@ -159,7 +162,8 @@ class GnssConfig:
     vertical_sigma: float = _param(3.0, 'nonnegative', 'm', 'position noise, vertical')
     velocity_sigma: float = _param(0.1, 'nonnegative', 'm/s', 'velocity noise per axis')
     position_correlation_time: float = _param(
-        0.0, 'nonnegative', 's', 'Gauss-Markov correlation of the position error; 0 = white')
+        300.0, 'nonnegative', 's',
+        'Gauss-Markov correlation of the position error (receivers: minutes); 0 = white')
     velocity_correlation_time: float = _param(
         0.0, 'nonnegative', 's', 'Gauss-Markov correlation of the velocity error; 0 = white')
     speed_limit: float = _param(515.0, 'limit', 'm/s', 'no fix above this 3D speed')

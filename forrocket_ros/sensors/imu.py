@@ -10,6 +10,12 @@ At the IMU, offset ``r`` [m] (body FRD) from the CG, the specific force is
 reads +g) and the gyro sees ``Truth.omega_b`` [rad/s], the same everywhere on a rigid body.
 Each axis then gets scale factor, turn-on bias, Gauss-Markov bias, bias random walk and
 white noise, is quantised to the LSB and clipped at the full scale (see ``TriadConfig``).
+
+Touchdown. The flight model stops the vehicle at the ground instantly; a real airframe takes
+the velocity change over the ground's and the structure's give. ``impact(t0, dv_b)`` adds a
+half-sine specific-force pulse ``dv_b pi / (2 T) sin(pi (t - t0) / T)`` for t0 <= t < t0 + T
+(T = ``impact_duration``), whose integral over T is ``dv_b`` [m/s, FRD]: the accelerometer
+(and an autopilot integrating it) feels exactly the velocity change the truth made.
 """
 import math
 
@@ -116,6 +122,30 @@ class Imu:
         self._dt = 0.0
         r = cfg.lever_arm
         self._lever = None if r == (0.0, 0.0, 0.0) else r
+        self._impact = None       # (t0 [s], t1 [s], amplitude FRD [m/s^2]) of a touchdown
+
+    def impact(self, t0, dv_b):
+        """
+        Feel a touchdown at ``t0`` [s]: velocity change ``dv_b`` [m/s, body FRD] over T.
+
+        T = ``impact_duration`` [s]; 0 (or a zero ``dv_b``) adds nothing.
+        """
+        duration = self.config.impact_duration
+        if not duration > 0.0 or not any(dv_b):
+            return
+        k = math.pi / (2.0 * duration)
+        self._impact = (t0, t0 + duration, (dv_b[0] * k, dv_b[1] * k, dv_b[2] * k))
+
+    def _impact_force(self, t, f):
+        """Return ``f`` [m/s^2] plus the touchdown pulse at ``t`` [s] (drops it once over)."""
+        t0, t1, amp = self._impact
+        if t >= t1:
+            self._impact = None
+            return f
+        if t < t0:
+            return f
+        s = math.sin(math.pi * (t - t0) / (t1 - t0))
+        return (f[0] + amp[0] * s, f[1] + amp[1] * s, f[2] + amp[2] * s)
 
     @property
     def next_time(self):
@@ -154,6 +184,8 @@ class Imu:
             self._gyro.set_dt(dt)
         n = self._noise.row()
         f = truth.specific_force_b if self._lever is None else self.specific_force(truth)
+        if self._impact is not None:
+            f = self._impact_force(t, f)
         accel, accel_sat = self._accel.measure(f, n, 0)
         gyro, gyro_sat = self._gyro.measure(truth.omega_b, n, 9)
         self._t_last = t

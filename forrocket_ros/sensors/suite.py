@@ -82,6 +82,11 @@ class SensorSuite:
                 out.append(model.sample(truth))
         return out
 
+    def touchdown(self, t, dv_b):
+        """Feel a touchdown at ``t`` [s]: velocity change ``dv_b`` [m/s, body FRD] (the IMU)."""
+        if self.imu is not None:
+            self.imu.impact(t, dv_b)
+
     def variances(self):
         """Return the per-sample noise variances of this suite's config (see ``config``)."""
         return noise_variances(self.config)

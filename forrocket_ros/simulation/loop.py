@@ -113,6 +113,7 @@ class Simulation:
         self._next_truth = 0.0 if self.truth_rate > 0.0 else float('inf')
         self._next_iip = 0.0 if self.iip_rate > 0.0 else float('inf')
         self._truth = None
+        self._last_view = None
         self._next_sensor = self.sensors.next_time()
 
     @property
@@ -185,7 +186,8 @@ class Simulation:
             truth = None
             if t_sensor <= t_next:
                 # the sensors read a LazyTruth: the full Truth is built only if one needs it
-                for s in sensors.sample(flight.truth_view()):
+                view = self._last_view = flight.truth_view()
+                for s in sensors.sample(view):
                     out.append(new_output((epoch + s.t, s)))
                 self._next_sensor = sensors.next_time()
                 if not self._next_sensor > t_sensor:
@@ -212,7 +214,21 @@ class Simulation:
             epoch = self.epoch
             for e in events[self._n_events:n]:
                 out.append(Output(epoch + e.t, e))
+                if e.name == 'landing':
+                    self._touchdown(e)
             self._n_events = n
+
+    def _touchdown(self, event):
+        """Let the IMU feel the landing: the velocity before it to 0 (``Imu.impact``)."""
+        view = self._last_view    # the last sample instant before the landing (<= 1 / rate)
+        if view is None or view.t > event.t:
+            return
+        v = view.v_ned            # [m/s] relative to the Earth, NED
+        c = view.dcm_bn
+        dv_ned = (-v[0], -v[1], -v[2])
+        dv_b = tuple(c[i][0] * dv_ned[0] + c[i][1] * dv_ned[1] + c[i][2] * dv_ned[2]
+                     for i in range(3))
+        self.sensors.touchdown(event.t, dv_b)
 
     def _impact_sample(self):
         return ImpactSample(self.flight.t, self.flight.impact_point(), self.ground_height)
