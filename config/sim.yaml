@@ -26,7 +26,8 @@ sim:
     mavlink_url: ''                   # e.g. tcpin:127.0.0.1:4560 (PX4 connects here)
     mavlink_lockstep: auto            # auto (PX4's lockstep flag) | on | off
     mavlink_lockstep_timeout: 1.0     # [s wall] without an answer = a stall
-    mavlink_on_timeout: wait          # on a stall: wait | freerun | abort
+    mavlink_on_timeout: adapt         # on a stall: adapt | wait | freerun | abort
+    mavlink_sensor_rate: 250.0        # [Hz] HIL_SENSOR (IMU averaged); PX4 IMU_INTEG_RATE
     mavlink_state_rate: 50.0          # [Hz] HIL_STATE_QUATERNION (truth), 0 = off
     mavlink_geoid_separation: 0.0     # [m] MSL = ellipsoidal height - this
     mavlink_epoch_offset: 0.0         # [s] added to the UTC fields (HIL_GPS, SYSTEM_TIME)
