@@ -32,9 +32,9 @@ pyulog) and against ALTITUDE over the GCS link:
 - the launch and the drogue came from PX4's outputs (the bridge's counters / the node's
   log and ``events`` topic), the drogue within 4 s after the true apogee.
 
-Wall time: one flight is 15 s on the pad and a 25 s flight of PX4's clock, 40-100 s of wall
-time at 1-0.4x real time on a loaded 2-core machine (timeout 420 s each). One PX4 at a time (fixed ports): the tests of
-this module run one after the other and always stop PX4.
+Wall time: one flight is 15 s on the pad and a 40 s flight of PX4's clock: 70-110 s of wall
+time on a loaded 2-core machine (timeout 420 s each). One PX4 at a time (fixed ports): the
+tests of this module run one after the other and always stop PX4.
 """
 import json
 import math
