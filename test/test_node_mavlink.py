@@ -86,7 +86,8 @@ def test_hil_link_pad_stream_launch_and_parachute_via_mavlink(sim_install, ros_e
     listener.subscribe(DiagnosticArray, 'diagnostics', 100)
     sim = SimProcess(sim_install, ros_env, params={
         'config': hil_rocket(tmp_path), 'mode': 'realtime', 'seed': 5,
-        'mavlink_url': f'udpout:127.0.0.1:{port}'})
+        'mavlink_url': f'udpout:127.0.0.1:{port}',
+        'mavlink_sensor_rate': 0.0})       # one HIL_SENSOR per IMU sample (1 kHz)
     peer = None
     try:
         # the peer (the "autopilot") starts once DDS delivers, so that both hear the same
@@ -128,7 +129,7 @@ def test_hil_link_pad_stream_launch_and_parachute_via_mavlink(sim_install, ros_e
         atm = Atmosphere(H)
         assert mean(baros, 11) == pytest.approx(atm.pressure[0] / 100.0, abs=0.05)
         assert mean(baros, 12) == pytest.approx(H, abs=0.5)
-        assert mean(baros, 13) == pytest.approx(atm.temperature_in_celsius[0], abs=0.05)
+        assert all(r[13] == 25.0 for r in pad)           # the IMU die temperature
 
         # HIL_GPS on the pad: 3D fix at the configured site, 10 Hz (mm above MSL, geoid 0)
         gps = [r for r in obs['gps'] if r[0] <= obs['pad_until_usec']]
@@ -225,7 +226,8 @@ def test_bad_mavlink_parameters_exit_2_naming_them(sim_install, ros_env, busy_tc
 LOCKSTEP_ANSWERS = 300      # HIL_SENSORs the peer answers before its first silence
 RESUMED_ANSWERS = 200       # and after it
 SILENCE = 1.5               # wall seconds of each silence [s]
-IMU_PERIOD_USEC = 1000      # bundled rocket: 1 kHz IMU, one HIL_SENSOR per IMU sample
+# HIL_SENSOR period at the default sensor_rate 250 Hz (the bundled 1 kHz IMU: 4 per message)
+IMU_PERIOD_USEC = 4000
 
 
 def clock_seconds(msg):

@@ -206,8 +206,9 @@ def nose_axis(q):
 
 def check_commands(seen, ev):
     """Assert the GCS armed PX4 before the launch and PX4's outputs launched and deployed."""
-    assert seen['armed_at'] is not None, seen
     assert seen['launch_sent'] is not None and seen['deploy_sent'] is not None, seen
+    # PX4 armed (its preflight checks passed) before the launch was sent
+    assert seen['armed_at'] is not None and seen['armed_at'] < seen['launch_sent'], seen
     names = [e['name'] for e in ev]
     assert names.count('launch') == 1 and 'landing' in names, names
     t = {e['name']: e['t'] for e in ev}
@@ -257,7 +258,6 @@ def test_px4_flies_the_rocket_through_the_standalone_bridge(sim_install, ros_env
         time.sleep(1.0)                       # the simulator listens before PX4 connects
         px4 = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params())
         assert wait_connected(px4), px4.output()
-        check = px4.shell('commander', 'check')
         seen = fly(gcs, px4, landed=lambda: bridge.poll() is not None)
         rc = bridge.wait(timeout=30.0)
     finally:
@@ -278,7 +278,6 @@ def test_px4_flies_the_rocket_through_the_standalone_bridge(sim_install, ros_env
     assert c['launches'] == 1 and c['deploys'] == 1, c             # both from PX4's outputs
     assert 'actuator channel: launch' in log and "parachute 'drogue' released" in log
     check_commands(seen, result['events'])
-    assert 'Preflight' in check or seen['arm_attempts'] >= 1, check
     errors = check_px4_estimate(ulog_series(px4.ulogs()[-1]), gcs, result['events'])
     print('PX4 height errors [m] (standalone bridge):', errors, 'wall', seen['wall'])
 
