@@ -147,7 +147,8 @@ def bench_lockstep(steps):
 
     sim = Simulation(config, seed=1, ignition_time=1.0, truth_rate=0.0, iip_rate=0.0)
     port = free_port(socket.SOCK_STREAM)
-    bridge = MavlinkBridge(f'tcpin:127.0.0.1:{port}', sim, BridgeParams())
+    # one HIL_SENSOR per 1 kHz IMU sample (bench_px4.py: the 250 Hz default)
+    bridge = MavlinkBridge(f'tcpin:127.0.0.1:{port}', sim, BridgeParams(sensor_rate=0.0))
     peer = subprocess.Popen([sys.executable, __file__, '--peer-tcp', str(port),
                              '--steps', str(steps + 200)], stdout=subprocess.PIPE, text=True)
     try:
@@ -183,7 +184,8 @@ def bench_udp_stream(seconds):
                             text=True)
     assert peer.stderr.readline().strip() == 'READY'
     sim = Simulation(config, seed=1, ignition_time=1.0, truth_rate=0.0, iip_rate=0.0)
-    bridge = MavlinkBridge(f'udpout:127.0.0.1:{port}', sim, BridgeParams(lockstep='off'))
+    bridge = MavlinkBridge(f'udpout:127.0.0.1:{port}', sim,
+                           BridgeParams(lockstep='off', sensor_rate=0.0))   # 1 kHz
     try:
         bridge.run(duration=seconds + 1.0, real_time_factor=1.0, until_landed=False)
         sent = bridge.counters['hil_sensor_sent']
