@@ -54,7 +54,7 @@ def build_parser():
                                        '(default for tcpin/tcp/udpin)')
     ap.add_argument('--no-wait-for-peer', dest='wait_for_peer', action='store_false')
     ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                    help='bridge setting (lockstep, lockstep_timeout, on_timeout, '
+                    help='bridge setting (lockstep, lockstep_timeout, on_timeout, sensor_rate, '
                          'state_rate, geoid_separation, epoch_offset, parachute_enabled, '
                          'throttle_channel, ...; see docs/MAVLINK.md); repeatable')
     ap.add_argument('--json', action='store_true',

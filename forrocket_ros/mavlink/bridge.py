@@ -10,18 +10,22 @@ Use (the node, ``cli.py`` and the tests all do this)::
     bridge.close()
 
 ``advance_to`` steps the simulation one output time at a time (``sim.next_time()``) and sends,
-in MAVLink 2 (common dialect): HIL_SENSOR for every IMU sample (barometer and magnetometer
-samples ride on the next one with their ``fields_updated`` bits), HIL_GPS for every GNSS
-sample, HIL_STATE_QUATERNION (truth) at ``state_rate``, SYSTEM_TIME every simulated second,
-HEARTBEAT every wall second, STATUSTEXT for flight events. It receives COMMAND_LONG
-(DO_PARACHUTE, COMPONENT_ARM_DISARM, MISSION_START; anything else is answered UNSUPPORTED)
-and HIL_ACTUATOR_CONTROLS (throttle, parachute, launch channels; lockstep answers).
+in MAVLink 2 (common dialect): HIL_SENSOR at ``sensor_rate`` (the mean of the IMU samples of
+each interval; barometer and magnetometer samples ride on the next one with their
+``fields_updated`` bits), HIL_GPS for every GNSS sample, HIL_STATE_QUATERNION (truth) at
+``state_rate``, SYSTEM_TIME every simulated second, HEARTBEAT every wall second, STATUSTEXT
+for flight events. It receives COMMAND_LONG (DO_PARACHUTE, COMPONENT_ARM_DISARM,
+MISSION_START, SET_MESSAGE_INTERVAL for HIL_STATE_QUATERNION; anything else is answered
+UNSUPPORTED) and HIL_ACTUATOR_CONTROLS (throttle, parachute, launch channels; lockstep
+answers).
 
 Lockstep (PX4 style): the simulation runs freely until the first HIL_ACTUATOR_CONTROLS (with
 the lockstep flag when ``lockstep`` is 'auto'); from then on every HIL_SENSOR must be answered
 by one HIL_ACTUATOR_CONTROLS (``time_usec`` 0 or >= the sensor's) before the simulation moves
-past that sample. No answer within ``lockstep_timeout`` wall seconds is a stall (logged and
-counted); ``on_timeout`` decides: 'wait' (keep waiting, report again every timeout),
+past that sample. No answer within ``lockstep_timeout`` wall seconds is a stall (logged with
+the likely cause, counted); ``on_timeout`` decides: 'adapt' (the peer answers less often:
+step on and await only every n-th HIL_SENSOR from then on, n up to 16, as PX4 does when its
+IMU_INTEG_RATE is below ``sensor_rate``), 'wait' (keep waiting, report again every timeout),
 'freerun' (continue without; the next answer re-engages) or 'abort' (``aborted`` becomes
 True and the bridge stops advancing). A disconnect drops back to free-running.
 
