@@ -226,8 +226,7 @@ def test_bad_mavlink_parameters_exit_2_naming_them(sim_install, ros_env, busy_tc
 LOCKSTEP_ANSWERS = 300      # HIL_SENSORs the peer answers before its first silence
 RESUMED_ANSWERS = 200       # and after it
 SILENCE = 1.5               # wall seconds of each silence [s]
-# HIL_SENSOR period at the default sensor_rate 250 Hz (the bundled 1 kHz IMU: 4 per message)
-IMU_PERIOD_USEC = 4000
+IMU_PERIOD_USEC = 1000      # bundled rocket: 1 kHz IMU, one HIL_SENSOR per IMU sample
 
 
 def clock_seconds(msg):
@@ -254,7 +253,7 @@ def test_installed_node_runs_px4_lockstep_over_tcp_in_fast_mode(sim_install, ros
     sim = SimProcess(sim_install, ros_env, params={
         'mode': 'fast', 'seed': 5, 'mavlink_url': f'tcpin:127.0.0.1:{port}',
         'mavlink_lockstep': 'auto', 'mavlink_lockstep_timeout': 0.5,
-        'mavlink_on_timeout': 'wait'})
+        'mavlink_on_timeout': 'wait', 'mavlink_sensor_rate': 0.0})   # (PX4: test_px4_sitl)
     peer = None
     try:
         # fast mode free-runs until a peer engages lockstep: /clock runs ahead of the wall
