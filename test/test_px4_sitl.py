@@ -29,6 +29,8 @@ pyulog) and against ALTITUDE over the GCS link:
 - where PX4 thinks the nose points (body x axis) within 5 deg of the truth from the pad
   through apogee (measured 2-3 deg). The roll about the nose is reported, not bounded: it
   integrates the gyro's roll-axis errors over the spin (measured 1.4-20 deg by seed);
+- the touchdown: PX4's EKF never flags a bad vertical accelerometer (it did when the
+  velocity vanished at the ground with no force in the accelerometer);
 - the launch and the drogue came from PX4's outputs (the bridge's counters / the node's
   log and ``events`` topic), the drogue within 4 s after the true apogee.
 
@@ -73,13 +75,14 @@ def px4_time(gcs):
         return gcs.altitudes[-1][1] * 1e-6 if gcs.altitudes else 0.0
 
 
-def fly(gcs, px4, landed, max_wall=MAX_WALL):
+def fly(gcs, px4, landed, max_wall=MAX_WALL, after=0.0):
     """
     Ground-station side of one flight; return what it saw (wall times, PX4 altitudes).
 
     Arms PX4 as soon as it accepts (retrying every 2 s), launches once it is armed and
     PX4's clock is past LAUNCH_AFTER (its heading has settled by then, as on a real pad),
-    releases the drogue 10 m below PX4's maximum height, until ``landed()`` (or max_wall).
+    releases the drogue 10 m below PX4's maximum height, until ``landed()`` (or max_wall)
+    and then ``after`` more seconds of PX4's clock (at most 30 s of wall time).
     """
     t0 = time.monotonic()
     seen = {'armed_at': None, 'launch_sent': None, 'deploy_sent': None, 'arm_attempts': 0}
@@ -116,6 +119,10 @@ def fly(gcs, px4, landed, max_wall=MAX_WALL):
                   f'armed {gcs.armed}, launch {seen["launch_sent"] is not None}, deploy '
                   f'{seen["deploy_sent"] is not None}', flush=True)
         time.sleep(0.02)
+    t_landed = px4_time(gcs)
+    end = time.monotonic() + 30.0
+    while after > 0.0 and px4_time(gcs) < t_landed + after and time.monotonic() < end:
+        time.sleep(0.05)
     seen['wall'] = time.monotonic() - t0
     return seen
 
@@ -124,7 +131,7 @@ def ulog_series(path):
     """Return {topic: data dict} of the ULog topics the checks need (pyulog)."""
     from pyulog import ULog
     names = ['vehicle_local_position', 'vehicle_local_position_groundtruth',
-             'vehicle_attitude', 'vehicle_attitude_groundtruth']
+             'vehicle_attitude', 'vehicle_attitude_groundtruth', 'estimator_status_flags']
     log = ULog(str(path), names)
     return {d.name: d.data for d in log.data_list if d.multi_id == 0}
 
@@ -194,6 +201,12 @@ def check_px4_estimate(ulog, gcs, ev):
     errors['nose_deg'] = float(nose[m].max())
     errors['attitude_deg'] = float(whole[m].max())
     assert errors['nose_deg'] < ATTITUDE_BOUND, errors
+    # the touchdown is felt (the IMU's impact pulse): PX4's EKF never flagged a bad vertical
+    # accelerometer, through the landing and after it (it did when the velocity just vanished)
+    flags = ulog['estimator_status_flags']
+    tf = flags['timestamp'] / 1e6
+    assert tf[-1] > span['descent'][1] + 0.5, 'the ULog ends before the touchdown'
+    assert not flags['fs_bad_acc_vertical'].any(), tf[flags['fs_bad_acc_vertical'] > 0][:5]
     return errors
 
 
@@ -250,7 +263,7 @@ def test_px4_flies_the_rocket_through_the_standalone_bridge(sim_install, ros_env
     bridge = subprocess.Popen(
         [str(executable(sim_install, 'mavlink_bridge')), '--url', 'tcpin:127.0.0.1:4560',
          '--speed', '0', '--config', str(ROCKET), '--ignition', 'pad', '--seed', '3',
-         '--linger', '1', '--json', '--set', f'launch_channel={LAUNCH_CHANNEL}',
+         '--linger', '3', '--json', '--set', f'launch_channel={LAUNCH_CHANNEL}',
          '--set', f'parachute_channel={PARACHUTE_CHANNEL}'],
         env=ros_env, stdout=open(out, 'w'), stderr=open(err, 'w'))
     px4 = None
@@ -301,7 +314,7 @@ def test_px4_flies_the_rocket_through_the_installed_node(sim_install, ros_env, t
     try:
         assert wait_connected(px4, timeout=60.0), px4.output() + sim.output
         seen = fly(gcs, px4, landed=lambda: any(e.get('event') == 'landing'
-                                                for e in events(listener)))
+                                                for e in events(listener)), after=2.0)
         ev = events(listener)
         assert sim.alive(), sim.output
         assert_stops_cleanly(sim)
