@@ -33,7 +33,7 @@ EVENTS_QOS_ARGS = ('--qos-durability', 'transient_local', '--qos-reliability', '
 
 # ---------------------------------------------------------------------- helpers
 def _session_processes(sid):
-    """PIDs of the live processes of session ``sid`` (a Popen with start_new_session)."""
+    """Return the live processes of session ``sid`` (a Popen with start_new_session)."""
     pids = []
     for d in Path('/proc').iterdir():
         if not d.name.isdigit():
@@ -130,8 +130,7 @@ def ros2(cli, *args, timeout=60.0):
 
 
 def ros2_until(cli, *args, expect, timeout=60.0):
-    """Run ``ros2 ARGS`` until its output matches ``expect`` (regex; discovery takes a
-    moment); return the output."""
+    """Run ``ros2 ARGS`` until its output matches regex ``expect``; return the output."""
     deadline = time.monotonic() + timeout
     while True:
         code, out = ros2(cli, *args)
@@ -144,7 +143,7 @@ def ros2_until(cli, *args, expect, timeout=60.0):
 
 
 def _rocket(tmp_path, name, thrust_scale=1.0, throttleable=False, cd_s=None):
-    """The bundled rocket with its own triggers, a scaled motor, optionally throttleable."""
+    """Write the bundled rocket with a scaled motor (its own triggers); return the path."""
     data = yaml.safe_load((REPO / 'config' / 'default_rocket.yaml').read_text())
     curve = data['engine']['thrust_curve']
     curve['thrust'] = [thrust_scale * f for f in curve['thrust']]
@@ -157,7 +156,7 @@ def _rocket(tmp_path, name, thrust_scale=1.0, throttleable=False, cd_s=None):
 
 
 def _short_rocket(tmp_path):
-    """A short flight: 550 m, landing at T+49 s (10 m/s), drogue at apogee, main at 300 m."""
+    """Write a short flight (550 m, landing at T+49 s, main at 300 m); return the path."""
     return _rocket(tmp_path, 'short.yaml', thrust_scale=0.3, cd_s=(0.25, 3.0))
 
 
@@ -168,7 +167,7 @@ def _hz(text):
 
 @pytest.fixture
 def background(ros2_cli, tmp_path):
-    """Start ``ros2`` commands in the background: ``background('launch', ...)``."""
+    """Return a starter of background ``ros2`` commands, all killed at the end."""
     started = []
 
     def start(*args):
@@ -342,7 +341,7 @@ def test_launch_with_a_bad_rocket_fails_and_stops_everything(ros2_cli, backgroun
     assert not _session_processes(launch.proc.pid), text
 
 
-FOLLOWER = r'''
+FOLLOWER = r"""
 import json, sys, time
 import rclpy
 from rosgraph_msgs.msg import Clock
@@ -362,7 +361,7 @@ while end is None or time.monotonic() < end:
               flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
-'''
+"""
 
 
 def test_ros2_run_fast_sim_time_follower_idle_and_exit(ros2_cli, background, ros_env,
@@ -419,3 +418,14 @@ def test_ros2_run_fast_sim_time_follower_idle_and_exit(ros2_cli, background, ros
                expect='Set parameter successful')
     assert sim.wait(timeout=30.0) == 0, sim.text[-2000:]
     assert 'exiting (after_landing exit)' in sim.text
+
+
+def test_ros2_run_avionics_warns_about_a_misspelt_parameter(background):
+    avionics = background('run', 'forrocket_ros', 'avionics', '--ros-args',
+                          '--params-file', REPO / 'config' / 'avionics.yaml',
+                          '-p', 'mian_altitude:=100.0')
+    avionics.wait_for(r"unknown parameter 'mian_altitude' ignored \(did you mean "
+                      r"'main_altitude'\?\)")
+    armed = avionics.wait_for(r'armed on the pad: .* main .* at (\d+) m')
+    assert armed == ['300']          # the file's value; the misspelt override changed nothing
+    assert avionics.interrupt() == 0
