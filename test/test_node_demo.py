@@ -28,14 +28,14 @@ def test_demo_flies_and_the_avionics_recovers(tmp_path):
         cwd=REPO, capture_output=True, text=True, timeout=180)
     out = result.stdout
     assert result.returncode == 0, out + result.stderr
-    assert re.search(r't +[\d.]+ s +(pad|rail|powered|coast|descent) +height', out), out
+    assert re.search(r'T\+[\d.]+ s +(pad|rail|powered|coast|descent) +height', out), out
     assert "[avionics] commanding 'drogue'" in out, out
     assert "[avionics] commanding 'main'" in out, out
     events = {m.group(2) + (m.group(3) or ''): float(m.group(1)) for m in re.finditer(
-        r'>> +([\d.]+) s  (\w+)( \w+)?', out)}
+        r'>> +T\+([\d.]+) s  (\w+)( \w+)?', out)}
     assert {'apogee', 'deploy drogue', 'deploy main', 'landing'} <= set(events), events
     assert 0.0 <= events['deploy drogue'] - events['apogee'] <= 1.5, events
-    main_height = float(re.search(r'main deployed at [\d.]+ s, ([\d.]+) m above ground',
+    main_height = float(re.search(r'main deployed at T\+[\d.]+ s, ([\d.]+) m above ground',
                                   out).group(1))
     assert main_height == pytest.approx(300.0, abs=30.0), out
     assert 'flight summary' in out and 'Traceback' not in out + result.stderr

@@ -47,8 +47,8 @@ def _bundled_command_only(directory):
 
 def _avionics_params():
     """Return the avionics parameter file (repository or installed share), or None."""
-    here = Path(__file__).resolve().parent
-    candidates = [here.parent / 'config' / 'avionics.yaml']
+    repo = Path(__file__).resolve().parent.parent.parent    # forrocket_ros/ros/demo.py
+    candidates = [repo / 'config' / 'avionics.yaml']
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory('forrocket_ros')) / 'config'
@@ -130,7 +130,7 @@ def run(args):
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('PYTHONUNBUFFERED', '1')
-    repo = str(Path(__file__).resolve().parent.parent)
+    repo = str(Path(__file__).resolve().parent.parent.parent)
     env['PYTHONPATH'] = os.pathsep.join(p for p in (repo, env.get('PYTHONPATH', '')) if p)
     tmp = tempfile.TemporaryDirectory(prefix='forrocket_demo_')
     rocket = Path(args.config) if args.config else _bundled_command_only(tmp.name)
