@@ -27,7 +27,7 @@ from forrocket_ros.avionics.detector import ApogeeDetector
 from forrocket_ros.config.loader import load_config
 from forrocket_ros.core.atmosphere import us1976
 from forrocket_ros.core.flight import Flight
-from forrocket_ros.errors import ConfigError, CommandError
+from forrocket_ros.errors import CommandError, ConfigError
 from forrocket_ros.mavlink.bridge import BridgeParams, MavlinkBridge
 import pytest
 from test_mavlink_bridge import simulation

@@ -8,12 +8,12 @@ Hardening of the installed ``sim`` node and the demo on a loaded machine (issue 
   (< 1000 characters) and the repeats are rate-limited (a handful of lines for 200 commands,
   against one line per command before);
 - the demo: ``SIGINT``/``SIGTERM`` stop it with exit 0 and no traceback; the ForRocket sample
-  (no canopy the avionics commands, 100 s end-time cap) ends at the cap instead of hanging;
-  and a short flight beside two busy processes (with the demo's three: load > cores) still has its main open
-  within the configured band: the readiness handshake makes the sim wait on the pad for the
-  avionics however slow the machine (before it, the avionics could take its ground reference
+  (no canopy the avionics commands; its end-time cap cut to 12 s) ends at the cap instead of
+  hanging; and a short flight beside two busy processes (with the demo's three: load >
+  cores) still has its main open within the configured band: the readiness handshake makes
+  the sim wait on the pad for the avionics however slow the machine (before it, the avionics could take its ground reference
   in flight and fire the main kilometres high). Band: the demo's own outcome check with
-  ``--main-tolerance 30`` (5 confirming samples at 50 Hz and ~25 m/s under the drogue, plus
+  ``--main-tolerance 30`` (5 confirming samples at 50 Hz and ~35 m/s under the drogue, plus
   DDS delivery at x8 and the ejection delay, as test_node_demo.py), checked here as well.
 """
 import math
@@ -161,7 +161,7 @@ def test_demo_ends_at_the_cap_of_the_forrocket_sample(tmp_path):
 
 
 def quick_descent_rocket(tmp_path):
-    """The small rocket (apogee ~550 m) with smaller canopies: ~45 s of flight, not ~90 s."""
+    """Write the small rocket (apogee ~550 m) with smaller canopies: ~45 s of flight."""
     rocket = small_rocket_yaml(tmp_path, thrust_scale=0.3)
     data = yaml.safe_load(rocket.read_text())
     drogue, main = data['recovery']['canopies']
