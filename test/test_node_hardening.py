@@ -12,7 +12,8 @@ Hardening of the installed ``sim`` node and the demo on a loaded machine (issue 
   hanging; and a short flight beside two busy processes (with the demo's three: load >
   cores) still has its main open within the configured band: the readiness handshake makes
   the sim wait on the pad for the avionics however slow the machine (before it, the
-  avionics could take its ground reference in flight and fire the main kilometres high). Band: the demo's own outcome check with
+  avionics could take its ground reference in flight and fire the main kilometres high).
+  Band: the demo's own outcome check with
   ``--main-tolerance 30`` (5 confirming samples at 50 Hz and ~35 m/s under the drogue, plus
   DDS delivery at x8 and the ejection delay, as test_node_demo.py), checked here as well.
 """
