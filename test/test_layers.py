@@ -16,7 +16,8 @@ PACKAGE = REPO / 'forrocket_ros'
 
 # Lowest first. Each entry: the modules / subpackages of one rank.
 LAYERS = (
-    ('errors', 'constants', 'outputs'),   # domain exceptions, constants, output-path rule
+    ('errors', 'constants'),        # domain exceptions, frozen physical constants
+    ('outputs',),                   # the one rule for output paths (overwrite, directories)
     ('core',),                      # flight physics: frames ... flight, iip, state types
     ('sensors', 'avionics'),        # sensor models; example flight-software logic (independent)
     ('config',),                    # schema dataclasses, validated reading, the readers
