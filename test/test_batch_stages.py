@@ -1,6 +1,7 @@
 """
-The batch command ``flight`` on a two-stage vehicle, run as a real process: per-stage
-summary, JSON (one entry per stage with the single-stage keys), CSV (one file per stage)
+The batch command ``flight`` on a two-stage vehicle, run as a real process.
+
+Per-stage summary, JSON (one entry per stage with the single-stage keys), CSV (one file per stage)
 and KML (one folder per stage), all parsed back and checked against the flight itself.
 """
 import csv

@@ -61,7 +61,7 @@ def edited_copy(tmp_path, edits):
 
 @pytest.fixture(scope='module')
 def flown():
-    """The two-stage vehicle flown to both landings: (StagedFlight, events)."""
+    """Fly the two-stage vehicle to both landings; return (StagedFlight, events)."""
     staged = StagedFlight(load_config(SOLVER))
     return staged, fly(staged)
 
@@ -165,7 +165,7 @@ def test_jettison_changes_the_mass_at_the_event_only():
 
 
 def vacuum_pole_config(tmp_path):
-    """The two-stage files at the north pole, vertical, no aerodynamic force, no chutes."""
+    """Return the two-stage config at the north pole: vertical, no aerodynamics, no chutes."""
     rocket = {'Constant CA|Constant CA [-]': 0.0, 'Constant CA|Constant BurnOut CA [-]': 0.0,
               'Constant CNa|Constant CNa [1/rad]': 0.0, 'Fin Cant Angle [deg]': 0.0}
     seq = {'Enable Parachute Open': False}

@@ -247,8 +247,8 @@ def format_summary(s):
     if 'stages' in s:
         head = (f"Flight of {s['name']} ({s['config']}): {len(s['stages'])} bodies, avionics "
                 f"in {s['avionics_stage']}")
-        return '\n'.join([head] + [format_summary(dict(e, name=f"stage {e['stage']}"))
-                                    for e in s['stages']])
+        blocks = [format_summary(dict(e, name=f"stage {e['stage']}")) for e in s['stages']]
+        return '\n'.join([head] + blocks)
     lines = [f"Flight of {s['name']} ({s['config']})"]
 
     def line(label, text):

@@ -393,7 +393,7 @@ def _stage(solver, n, n_stage, t_start, t_ign1):
     if separation is not None and not separation.upper_mass < vehicle.inert_mass:
         raise seq.error('Upper Stage.Upper Stage Mass [kg]', separation.upper_mass,
                         f'must be less than the stack inert mass {vehicle.inert_mass} kg '
-                        f'({rocket.source}: the lower stage\'s Inert includes the upper stage)')
+                        f"({rocket.source}: the lower stage's Inert includes the upper stage)")
     return _StageFiles(seq=seq, t_start=t_start, t_ign=t_ign, rail=rail, vehicle=vehicle,
                        engine=eng, recovery=RecoveryConfig(canopies), end_time=end_time,
                        step=step,

@@ -16,9 +16,9 @@ from forrocket_ros.config.schema import (CANOPY_MODES, CanopyConfig, EngineConfi
                                          GRAVITY_MODELS, LaunchConfig, MassProperty,
                                          MAX_RAIL_LENGTH, RecoveryConfig, SimConfig,
                                          SolverConfig, StageConfig, TRIGGERS, VehicleConfig)
-from forrocket_ros.core.sequence import (IGNITION_TRIGGERS, Ignition, Jettison, NO_SEQUENCE,
-                                         ProgramAttitude, Separation, Sequence,
-                                         SEPARATION_TRIGGERS)
+from forrocket_ros.core.sequence import (Ignition, IGNITION_TRIGGERS, Jettison, NO_SEQUENCE,
+                                         ProgramAttitude, Separation, SEPARATION_TRIGGERS,
+                                         Sequence)
 from forrocket_ros.core.tables import Table1D
 from forrocket_ros.core.wind import NoWind, PowerLawWind, WindTable
 from forrocket_ros.errors import ConfigError
