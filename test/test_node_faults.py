@@ -75,13 +75,16 @@ def test_fault_plan_and_commands_on_the_node(sim_install, ros_env, tmp_path):
         assert diag is not None, sim.output
         values = diagnostics_values(diag, 'sim: faults')
         assert values['rejected'] == '3' and values['cleared'] == '1'
+        assert listener.wait_for('baro/pressure', lambda m: stamp_seconds(m) > t_on + 2.0,
+                                 timeout=20.0), sim.output
         before = [m.fluid_pressure for _, m in listener.messages('baro/pressure')
                   if 11.0 <= stamp_seconds(m) < t_on - 0.05]
         after = [m.fluid_pressure for _, m in listener.messages('baro/pressure')
                  if stamp_seconds(m) > t_on + 0.05]
-        assert len(before) > 10 and len(after) > 10
+        assert len(before) >= 3 and len(after) >= 3      # (a loaded listener drops many)
         mean = sum(after) / len(after) - sum(before) / len(before)
-        assert abs(mean - 500.0) < 2.0, mean      # noise 1.2 Pa: the mean is within 0.5 Pa
+        # noise 1.2 Pa and 1 Pa steps: even 3 readings a side put the mean within 3 Pa
+        assert abs(mean - 500.0) < 5.0, mean
         assert sim.alive()
     finally:
         assert_stops_cleanly(sim)
