@@ -71,10 +71,10 @@ def test_fault_plan_and_commands_on_the_node(sim_install, ros_env, tmp_path):
         assert 'no such active fault' in rejected[2]['detail']
         assert sim.wait_for_line('fault', timeout=5.0)
         diag = listener.wait_for('diagnostics', lambda m: (diagnostics_values(
-            m, 'sim: faults') or {}).get('active') == 'cmdbias', timeout=10.0)
+            m, 'sim: faults') or {}).get('rejected') == '3', timeout=10.0)
         assert diag is not None, sim.output
         values = diagnostics_values(diag, 'sim: faults')
-        assert values['rejected'] == '3' and values['cleared'] == '1'
+        assert values['active'] == 'cmdbias' and values['cleared'] == '1'
         assert listener.wait_for('baro/pressure', lambda m: stamp_seconds(m) > t_on + 2.0,
                                  timeout=20.0), sim.output
         before = [m.fluid_pressure for _, m in listener.messages('baro/pressure')
