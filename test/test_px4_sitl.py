@@ -24,8 +24,8 @@ pyulog) and against ALTITUDE over the GCS link:
   truth, with the offset on the pad removed: pad 1 m; boost, coast and the apogee (+-2 s)
   5 m; descent 10 m. Why: PX4's EKF takes GNSS height as its reference (EKF2_HGT_REF), and
   the simulated receiver's vertical error is Gauss-Markov with sigma 3 m (300 s); measured
-  here 0.7 m in the boost, 1.5 m in coast and at apogee, 4 m in the descent. The pad offset
-  itself is within 3 m;
+  here 0.2 m on the pad, 0.5-1.2 m in the boost, 0.4-2.4 m in coast and at apogee, 2.9-4 m
+  in the descent. The pad offset itself is within 3 m;
 - where PX4 thinks the nose points (body x axis) within 5 deg of the truth from the pad
   through apogee (measured 2-3 deg). The roll about the nose is reported, not bounded: it
   integrates the gyro's roll-axis errors over the spin (measured 1.4-20 deg by seed);
