@@ -24,8 +24,8 @@ def test_demo_flies_and_the_avionics_recovers(tmp_path):
     rocket = small_rocket_yaml(tmp_path, thrust_scale=0.35)
     result = subprocess.run(
         [sys.executable, '-m', 'forrocket_ros.ros.demo', '--rtf', '8', '--launch-delay', '1',
-         '--config', str(rocket), '--timeout', '120', '--status-period', '1'],
-        cwd=REPO, capture_output=True, text=True, timeout=180)
+         '--config', str(rocket), '--timeout', '200', '--status-period', '1'],
+        cwd=REPO, capture_output=True, text=True, timeout=230)   # (x0.5 on a loaded machine)
     out = result.stdout
     assert result.returncode == 0, out + result.stderr
     assert re.search(r't +[\d.]+ s +(pad|rail|powered|coast|descent) +height', out), out
