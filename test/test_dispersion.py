@@ -244,8 +244,18 @@ def test_local_cluster_and_separate_scheduler_give_identical_rows(tmp_path):
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
-    dispersion(rocket, '--out', tmp_path / 'serial', '--workers', 0, '--quiet')
-    local, remote, serial = (rows_of(tmp_path / d) for d in ('local', 'remote', 'serial'))
+    # and the same runs in this process, without Dask, formatted as the CSV writes them
+    from forrocket_ros.campaign.execute import execute
+    from forrocket_ros.campaign.output import columns, format_value
+    from forrocket_ros.campaign.runner import result_columns
+    from forrocket_ros.cli.dispersion import load_campaign
+    config, spec = load_campaign(rocket)
+    cols = columns(spec, result_columns(config, spec))
+    serial = []
+    execute(config, spec, range(spec.total_runs), serial.append, workers=0)
+    serial = [{c: format_value(r.get(c)) for c in cols}
+              for r in sorted(serial, key=lambda r: r['index'])]
+    local, remote = (rows_of(tmp_path / d) for d in ('local', 'remote'))
     assert len(local) == 8
     assert local == remote == serial
     assert all(r['status'] == 'ok' for r in local), [r['error'] for r in local]
