@@ -33,6 +33,8 @@ def _failed(spec, index, exc):
            'recovery': inputs.recovery, 'status': 'error',
            'error': f'task failed: {type(exc).__name__}: {exc}'}
     row.update(inputs.values)
+    if spec.faults:
+        row['faults_drawn'] = ';'.join(f.id for f in inputs.faults.faults)
     return row
 
 

@@ -7,14 +7,17 @@ A sample's numbers come from ``numpy.random.default_rng(SeedSequence([seed, samp
 first the sensor-noise seed, then one draw per distribution in order. They depend on the
 campaign seed and the sample only (never on the worker or the order of completion).
 
-Extension point for fault injection: ``RunInputs.faults`` is the run's fault plan (a mapping,
-empty today); a ``faults`` distribution entry of the spec will fill it here, from the same
-per-sample Generator after the parameter draws, and ``runner.run_one`` will hand it on.
+Faults: ``RunInputs.faults`` is the run's own fault plan, drawn from the campaign's
+(``spec.faults``: the rocket file's ``faults:`` then ``dispersion.faults``) by
+``simulation.faults.draw_plan(plan, seed)`` with the run's seed, so it too depends on the
+campaign seed and the sample only (every recovery mode of a sample draws the same faults).
+The faults it keeps have ``probability`` 1: the flight flies them as they are.
 """
 from dataclasses import dataclass, field, replace
 import math
 from typing import Mapping
 
+from forrocket_ros.config.faults import FaultPlan
 from forrocket_ros.config.schema import MassProperty
 from forrocket_ros.core.tables import Table1D
 from forrocket_ros.core.wind import PowerLawWind, WindTable
@@ -33,7 +36,7 @@ class RunInputs:
     recovery: str
     seed: int                         # sensor noise seed of the run
     values: Mapping = field(default_factory=dict)     # input name -> drawn value
-    faults: Mapping = field(default_factory=dict)     # reserved: the run's fault plan
+    faults: FaultPlan = FaultPlan()   # the run's drawn fault plan (probabilities 1)
 
 
 def sample_rng(seed, sample):
@@ -55,7 +58,21 @@ def draw(spec, index):
                   'wind_direction_deg': spec.directions_deg[i_d]}
     else:
         values = {name: d.draw(rng) for name, d in spec.distributions}
-    return RunInputs(index, sample, modes[mode], seed, values, {})
+    return RunInputs(index, sample, modes[mode], seed, values, draw_faults(spec.faults, seed))
+
+
+def draw_faults(plan, seed):
+    """
+    Return the faults of a run of seed ``seed``: ``draw_plan(plan, seed)``, made certain.
+
+    The kept faults get ``probability`` 1, so a Simulation handed the run's plan (which
+    draws again) flies exactly these.
+    """
+    if not plan:
+        return FaultPlan()
+    from forrocket_ros.simulation.faults import draw_plan
+    drawn = draw_plan(plan, seed)
+    return FaultPlan(tuple(replace(f, probability=1.0) for f in drawn.faults))
 
 
 def _scaled(table, kx=1.0, ky=1.0, key='table'):

@@ -29,6 +29,7 @@ from forrocket_ros.avionics.detector import ApogeeDetector, AvionicsConfig, DONE
 from forrocket_ros.campaign import inputs as run_inputs
 from forrocket_ros.core.flight import Flight
 from forrocket_ros.errors import CommandError
+from forrocket_ros.simulation.faults import FaultRunner
 
 BODY = 'vehicle'        # the single body of today's vehicles (stages: one prefix each)
 
@@ -89,7 +90,20 @@ def result_columns(config, spec):
     if spec.avionics:
         cols += ['avionics_apogee_delay', 'avionics_drogue_on_time', 'avionics_main_in_band',
                  'avionics_refused']
+    if spec.faults:
+        cols += ['faults_drawn', 'faults_fired']
     return cols
+
+
+def fault_ids(flight, name='fault'):
+    """Return the ids of the faults with an Event ``name`` in the flight, in event order."""
+    out = []
+    for ev in flight.events:
+        if ev.name == name:
+            fid = ev.detail.split(':', 1)[0]
+            if fid not in out:
+                out.append(fid)
+    return out
 
 
 class _Recorder:
@@ -133,7 +147,7 @@ class _Recorder:
                 east, north)
 
 
-def _fly_bare(flight, rec, interval, n=0):
+def _fly_bare(flight, rec, interval, n=0, runner=None):
     """
     Step the Flight as the batch ``flight`` command does: samples and events.
 
@@ -143,25 +157,45 @@ def _fly_bare(flight, rec, interval, n=0):
     vehicle sinks at about its terminal speed, which falls as the air thickens while the
     speed of sound rises, so its Mach number is largest at the 'open' event, which is
     sampled: the result equals ``flight``'s, at a fraction of the cost of the descent.
+
+    ``runner``: the run's ``simulation.faults.FaultRunner`` (started on ``flight``) or None;
+    the flight then also stops at every fault time (and in short steps while an altitude
+    trigger waits), as the batch flight with faults does.
     """
     horizon = flight.config.solver.end_time
     while not (flight.landed or flight.ended):
+        cap = math.inf if runner is None else min(runner.next_time(),
+                                                  flight.t + runner.max_step)
         if rec.under_canopy():
-            ahead = flight.peek_events(horizon)
+            stop = min(horizon, cap)
+            ahead = flight.peek_events(stop)
             ahead = [ev for ev in ahead if ev.t > flight.t]
             if not ahead:
-                rec.sample(flight.advance_to(max(horizon, flight.t)))
+                _advance(flight, rec, max(stop, flight.t), runner)
                 continue
-            rec.sample(flight.advance_to(ahead[0].t))
+            _advance(flight, rec, ahead[0].t, runner)
             while (n + 1) * interval <= flight.t:
                 n += 1
             continue
-        n += 1
-        target = n * interval
+        target = (n + 1) * interval
+        if target <= cap:
+            n += 1
+        else:
+            target = cap
         for ev in flight.peek_events(target):
             if ev.t > flight.t:
-                rec.sample(flight.advance_to(ev.t))
-        rec.sample(flight.advance_to(target))
+                _advance(flight, rec, ev.t, runner)
+        _advance(flight, rec, target, runner)
+
+
+def _advance(flight, rec, t, runner):
+    """Advance the flight to ``t`` [s], sample it, then let the fault runner act."""
+    rec.sample(flight.advance_to(t))
+    if runner is not None:
+        n = len(flight.events)
+        runner.update()
+        if len(flight.events) > n:
+            rec.sample(flight.events[n:])
 
 
 def _fly_avionics(config, inputs, avionics_cls, options, rec_holder, interval):
@@ -179,7 +213,7 @@ def _fly_avionics(config, inputs, avionics_cls, options, rec_holder, interval):
     config.__dict__['sensors'] = sensors          # the cached_property's slot
     ign = config.launch.ignition_time
     sim = Simulation(config, seed=inputs.seed, ignition_time=0.0 if ign is None else ign,
-                     truth_rate=0.0, iip_rate=0.0)
+                     truth_rate=0.0, iip_rate=0.0, faults=inputs.faults)
     flight = sim.flight
     rec = _Recorder(flight)
     rec_holder.append(rec)
@@ -187,7 +221,7 @@ def _fly_avionics(config, inputs, avionics_cls, options, rec_holder, interval):
     n = 1
     while not (flight.landed or flight.ended):
         if getattr(avi, 'finished', False):
-            _fly_bare(flight, rec, interval, n - 1)
+            _fly_bare(flight, rec, interval, n - 1, sim.faults)
             break
         t_grid = n * interval
         t_next = min(sim.next_time(), t_grid)
@@ -223,6 +257,9 @@ def run_one(config, spec, inputs):
     row = {'index': inputs.index, 'sample': inputs.sample, 'seed': inputs.seed,
            'recovery': inputs.recovery, 'status': 'error', 'error': ''}
     row.update(inputs.values)
+    if spec.faults:
+        row['faults_drawn'] = ';'.join(f.id for f in inputs.faults.faults)
+        row['faults_fired'] = ''
     holder = []
     try:
         use_avionics = spec.avionics is not None and inputs.recovery != 'ballistic' \
@@ -238,8 +275,13 @@ def run_one(config, spec, inputs):
             flight = Flight(cfg, ignition_time=0.0 if ign is None else ign)
             rec = _Recorder(flight)
             holder.append(rec)
+            runner = None
+            if inputs.faults:
+                runner = FaultRunner(inputs.faults, inputs.seed, sensors=None)
+                runner.start(flight)
+                runner.update()
             rec.sample()
-            _fly_bare(flight, rec, interval)
+            _fly_bare(flight, rec, interval, runner=runner)
         row.update(_results(config, spec, flight, rec, use_avionics))
         row['status'] = 'ok' if flight.landed else 'not_landed'
         if not flight.landed:
@@ -272,6 +314,8 @@ def _results(config, spec, flight, rec, use_avionics):
     rc = next((e for e in flight.events if e.name == 'rail_clear'), None)
     if rc is not None:
         out['rail_clear_speed'] = rc.value
+    if spec.faults:
+        out['faults_fired'] = ';'.join(fault_ids(flight))
     la = at.get('landing')
     ev_la = next((e for e in flight.events if e.name == 'landing'), None)
     if la:

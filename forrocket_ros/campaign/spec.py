@@ -21,6 +21,7 @@ import math
 from pathlib import Path
 from typing import Optional, Tuple
 
+from forrocket_ros.config.faults import fault_plan_from_mapping, FaultPlan
 from forrocket_ros.config.reading import Section
 from forrocket_ros.errors import ConfigError
 
@@ -116,7 +117,7 @@ class CampaignSpec:
     speeds: Tuple[float, ...] = ()             # wind grid speeds [m/s]
     directions_deg: Tuple[float, ...] = ()     # wind grid directions (from) [deg]
     avionics: Optional[AvionicsSpec] = None
-    faults: Tuple = ()               # reserved: per-run fault plans (issue 16)
+    faults: FaultPlan = FaultPlan()  # drawn per run (``dispersion.faults``, after the file's)
     source: str = '<campaign>'
 
     @property
@@ -252,12 +253,13 @@ def _avionics(s):
     return AvionicsSpec(logic, tuple(sorted(options.items())), window, band)
 
 
-def from_mapping(data, source='<campaign>', runs=None, seed=None):
+def from_mapping(data, source='<campaign>', runs=None, seed=None, canopies=None):
     """
     Validate a ``dispersion:`` mapping into a CampaignSpec.
 
     ``runs`` / ``seed`` (the command line) override the file's ``runs`` / ``seed``; for a
-    wind grid ``runs`` keeps only the first ``runs`` grid points.
+    wind grid ``runs`` keeps only the first ``runs`` grid points. ``canopies``: the
+    vehicle's canopy names, which a recovery fault of ``faults`` must name (None: unchecked).
     """
     s = Section(data, source, 'dispersion')
     kind = s.string('kind', choices=KINDS)
@@ -277,12 +279,11 @@ def from_mapping(data, source='<campaign>', runs=None, seed=None):
         if s.has('reference_height') else None
     expo = s.number('exponent', None, above=0.0) if s.has('exponent') else None
     avionics = _avionics(s.section('avionics', required=False))
-    if s.has('faults'):
-        raise s.error('faults', s.raw('faults'),
-                      'per-run fault plans are not supported yet (reserved key)')
+    faults = fault_plan_from_mapping(s.raw('faults', None), source, 'dispersion.faults',
+                                     canopies=canopies)
     common = {'seed': seed, 'recovery': tuple(recovery), 'wind_profile': profile,
               'reference_height': href, 'exponent': expo, 'avionics': avionics,
-              'source': source}
+              'faults': faults, 'source': source}
     if kind == 'wind_grid':
         g = s.section('wind_grid')
         speeds = _range(g, 'speeds', minimum=0.0)
@@ -297,6 +298,25 @@ def from_mapping(data, source='<campaign>', runs=None, seed=None):
         s.finish()
         spec = CampaignSpec(kind, n_file, distributions=dists, **common)
     return with_runs(spec, runs)
+
+
+def with_base_faults(spec, base):
+    """
+    Return spec whose fault plan is ``base`` (the rocket file's ``faults:``) then its own.
+
+    Every run of the campaign draws from this joined plan (``inputs.draw``), as the
+    ``flight`` command flies the file's plan. ConfigError naming ``dispersion.faults[i].id``
+    if a campaign fault reuses an id of the file's plan.
+    """
+    if not base:
+        return spec
+    import dataclasses
+    ids = {f.id for f in base.faults}
+    for i, f in enumerate(spec.faults.faults):
+        if f.id in ids:
+            raise ConfigError(spec.source, f'dispersion.faults[{i}].id', f.id,
+                              "also an id of the rocket file's faults: (ids must be unique)")
+    return dataclasses.replace(spec, faults=FaultPlan(base.faults + spec.faults.faults))
 
 
 def with_runs(spec, runs):

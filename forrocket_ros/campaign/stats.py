@@ -119,13 +119,14 @@ def _f(row, k):
 
 
 def summarize(rows, result_names, canopy_roles=(None, None), avionics=None, body='vehicle',
-              pad=None):
+              pad=None, faults=None):
     """
     Return the summary dict of campaign rows (typed dicts, see ``output.read_rows``).
 
     ``result_names``: the numeric result columns to describe; ``canopy_roles``: (apogee
     canopy, main canopy) names; ``avionics``: the AvionicsSpec (or None); ``pad``: (lat, lon)
-    [deg] of the pad, reported for the map.
+    [deg] of the pad, reported for the map; ``faults``: the campaign's FaultPlan (or None),
+    summarised per fault by :func:`fault_summary`.
     """
     ok = [r for r in rows if r.get('status') == 'ok']
     out = {'runs': len(rows),
@@ -173,6 +174,59 @@ def summarize(rows, result_names, canopy_roles=(None, None), avionics=None, body
                 av['main_band'] = list(avionics.main_band)
                 av['main_in_band_fraction'] = _fraction(flown, 'avionics_main_in_band')
         out['avionics'] = av
+    if faults:
+        out['faults'] = fault_summary(rows, faults, avionics, body)
+    return out
+
+
+def _ids(row, key):
+    text = row.get(key) or ''
+    return set(text.split(';')) if text else set()
+
+
+def _figures(rows, avionics, body):
+    """Return {runs, landing_speed_mean[, drogue_on_time_fraction, main_in_band_fraction]}."""
+    speeds = [_f(r, f'{body}_landing_speed') for r in rows]
+    speeds = [v for v in speeds if v is not None and math.isfinite(v)]
+    out = {'runs': len(rows),
+           'landing_speed_mean': math.fsum(speeds) / len(speeds) if speeds else None}
+    if avionics is not None:
+        out['drogue_on_time_fraction'] = _fraction(rows, 'avionics_drogue_on_time')
+        if avionics.main_band is not None:
+            out['main_in_band_fraction'] = _fraction(rows, 'avionics_main_in_band')
+    return out
+
+
+def fault_summary(rows, plan, avionics=None, body='vehicle'):
+    """
+    Return per fault id of ``plan``: how often it was drawn and fired, and its effect.
+
+    Keys per id: ``target``, ``kind``, ``canopy``, ``probability``; ``drawn_runs`` (rows whose
+    ``faults_drawn`` holds it, every status), ``drawn_fraction`` (of all rows),
+    ``fired_runs`` (rows whose ``faults_fired`` holds it: its 'fault' event happened);
+    ``with`` / ``without``: per recovery mode, over the 'ok' runs that drew / did not draw
+    it, ``runs``, ``landing_speed_mean`` [m/s] and, with avionics in the loop and for the
+    modes it flies (not 'ballistic'), ``drogue_on_time_fraction`` and
+    ``main_in_band_fraction`` (when the campaign has a ``main_band``).
+    """
+    ok = [r for r in rows if r.get('status') == 'ok']
+    modes = sorted({r['recovery'] for r in rows})
+    out = {}
+    for f in plan.faults:
+        drew = [r for r in rows if f.id in _ids(r, 'faults_drawn')]
+        entry = {'target': f.target, 'kind': f.kind, 'canopy': f.canopy or None,
+                 'probability': f.probability, 'drawn_runs': len(drew),
+                 'drawn_fraction': len(drew) / len(rows) if rows else None,
+                 'fired_runs': sum(1 for r in rows if f.id in _ids(r, 'faults_fired')),
+                 'with': {}, 'without': {}}
+        for m in modes:
+            av = avionics if m != 'ballistic' else None
+            in_mode = [r for r in ok if r['recovery'] == m]
+            entry['with'][m] = _figures(
+                [r for r in in_mode if f.id in _ids(r, 'faults_drawn')], av, body)
+            entry['without'][m] = _figures(
+                [r for r in in_mode if f.id not in _ids(r, 'faults_drawn')], av, body)
+        out[f.id] = entry
     return out
 
 

@@ -97,7 +97,9 @@ def load_campaign(config_path, area=None, runs=None, seed=None):
     if section is None:
         raise ConfigError(str(path), 'dispersion', None,
                           'no dispersion: section in the rocket file (docs/DISPERSION.md)')
-    spec = campaign_spec.from_mapping(section, str(path), runs=runs, seed=seed)
+    spec = campaign_spec.from_mapping(section, str(path), runs=runs, seed=seed,
+                                      canopies=config.recovery.names())
+    spec = campaign_spec.with_base_faults(spec, config.faults)
     if spec.avionics is not None:
         config.sensors                      # validate the sensors now (they are in the loop)
         from forrocket_ros.campaign.runner import load_avionics
@@ -120,10 +122,11 @@ def finish(out, config, spec, rows, cols, seconds, flown):
     """Write summary.json, landing.kml and the plots from every row; return the summary."""
     rows = sorted(rows, key=lambda r: r['index'])
     results = [c for c in cols if c not in output.FIXED and c not in spec.input_names()
-               and c not in output.BOOLS and c != 'avionics_refused']
+               and c not in output.BOOLS and c not in output.STRINGS
+               and c != 'avionics_refused']
     pad = (math.degrees(config.launch.latitude), math.degrees(config.launch.longitude))
     summary = stats.summarize(rows, results, canopy_roles(config, spec), spec.avionics, BODY,
-                              pad)
+                              pad, spec.faults)
     summary.update(name=config.name, config=config.source, kind=spec.kind, seed=spec.seed,
                    total_runs=spec.total_runs, recovery_modes=list(spec.recovery))
     summary['timing'] = {'seconds': seconds, 'runs_this_session': flown,
@@ -295,6 +298,14 @@ def format_summary(s):
                 f"{100 * (av['drogue_on_time_fraction'] or 0):.0f} % of runs")
         if av.get('main_in_band_fraction') is not None:
             text += f", main in band {100 * av['main_in_band_fraction']:.0f} %"
+        lines.append(text)
+    for fid, f in (s.get('faults') or {}).items():
+        text = f"  fault {fid}: drawn in {f['drawn_runs']} runs, fired in {f['fired_runs']}"
+        for mode in sorted(f['with']):
+            w, wo = f['with'][mode], f['without'][mode]
+            if w['landing_speed_mean'] is not None and wo['landing_speed_mean'] is not None:
+                text += (f"; {mode} landing {w['landing_speed_mean']:.1f} m/s with, "
+                         f"{wo['landing_speed_mean']:.1f} m/s without")
         lines.append(text)
     return '\n'.join(lines)
 
