@@ -159,6 +159,14 @@ def test_forrocket_area_file_drives_the_grid():
      'dispersion.wind_grid.speeds'),
     ({'kind': 'monte_carlo', 'monte_carlo': {}, 'faults': {'baro': 'stuck'}},
      'dispersion.faults'),
+    ({'kind': 'monte_carlo', 'monte_carlo': {},
+      'faults': [{'target': 'recovery', 'canopy': 'drogue', 'kind': 'explode'}]},
+     'dispersion.faults[0].kind'),
+    ({'kind': 'monte_carlo', 'monte_carlo': {},
+      'faults': [{'id': 'a', 'target': 'baro', 'kind': 'stuck'},
+                 {'target': 'recovery', 'canopy': 'drogue', 'kind': 'fail',
+                  'probability': 1.5}]},
+     'dispersion.faults[1].probability'),
 ])
 def test_bad_campaign_names_the_key(bad, key):
     from forrocket_ros.errors import ConfigError
@@ -364,6 +372,99 @@ def test_user_avionics_class(tmp_path):
                         '--out', str(tmp_path / 'bad'), '--workers', '0'],
                        env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and 'dispersion.avionics' in p.stderr and 'Nope' in p.stderr
+
+
+# ------------------------------------------------------------------ faults drawn per run
+
+DROGUE_FAILS = {
+    'kind': 'monte_carlo', 'runs': 20, 'seed': 11, 'recovery': ['parachute', 'ballistic'],
+    'monte_carlo': {'wind_speed': {'uniform': [0.0, 4.0]},
+                    'thrust_scale': {'normal': [1.0, 0.02]}},
+    'avionics': {'logic': 'example', 'apogee_window': 2.0},
+    'faults': [{'id': 'drogue_fails', 'target': 'recovery', 'canopy': 'drogue',
+                'kind': 'fail', 'probability': 0.5}],
+}
+
+
+def drogue_only_rocket(tmp_path, camp, name='drogue.yaml'):
+    """Return the small rocket without its main: a failed drogue means a ballistic fall."""
+    path = small_rocket(tmp_path, camp, name)
+    d = yaml.safe_load(path.read_text())
+    d['recovery']['canopies'] = d['recovery']['canopies'][:1]
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    return path
+
+
+def test_campaign_draws_a_drogue_failure_per_run(tmp_path):
+    """20 samples x (parachute, ballistic), a drogue 'fail' at probability 0.5 per sample."""
+    from forrocket_ros.cli import dispersion as dispersion_cli
+    rocket = drogue_only_rocket(tmp_path, DROGUE_FAILS)
+    dispersion(rocket, '--out', tmp_path / 'a', '--workers', 0, '--quiet')
+    rows = rows_of(tmp_path / 'a')
+    assert len(rows) == 40 and all(r['status'] == 'ok' for r in rows), \
+        [r['error'] for r in rows if r['status'] != 'ok']
+    # a sample's draw is shared by its two modes (the same run seed)
+    for par, bal in zip(rows[0::2], rows[1::2]):
+        assert (par['recovery'], bal['recovery']) == ('parachute', 'ballistic')
+        assert par['seed'] == bal['seed'] and par['faults_drawn'] == bal['faults_drawn']
+        assert par['faults_drawn'] in ('', 'drogue_fails')
+    drew = [r for r in rows[0::2] if r['faults_drawn'] == 'drogue_fails']
+    spared = [r for r in rows[0::2] if r['faults_drawn'] == '']
+    # binomial(20, 0.5): mean 10, sigma 2.24; 3 sigma bound
+    assert abs(len(drew) - 10) <= 3 * math.sqrt(20 * 0.25), len(drew)
+    assert drew and spared
+    # it fired where a drogue exists; in the ballistic mode it was refused (no canopy)
+    assert all(r['faults_fired'] == 'drogue_fails' for r in drew)
+    assert all(r['faults_fired'] == '' for r in rows[1::2])
+    by_seed = {r['seed']: r for r in rows[1::2]}
+    for r in drew:
+        # the avionics commanded the drogue on time, the canopy never inflated: the run
+        # lands as its ballistic twin (same sample) does, to 0.5 % (the deploy event only
+        # splits the integration step)
+        assert r['avionics_drogue_on_time'] == 'true' and r['drogue_deploy_time']
+        assert r['drogue_open_time'] == ''
+        twin = float(by_seed[r['seed']]['vehicle_landing_speed'])
+        assert float(r['vehicle_landing_speed']) == pytest.approx(twin, rel=5e-3)
+    slow = max(float(r['vehicle_landing_speed']) for r in spared)
+    fast = min(float(r['vehicle_landing_speed']) for r in drew)
+    assert fast > 3.0 * slow, (fast, slow)
+    s = json.loads((tmp_path / 'a' / 'summary.json').read_text())
+    f = s['faults']['drogue_fails']
+    assert f['drawn_runs'] == 2 * len(drew) and f['fired_runs'] == len(drew)
+    assert f['drawn_fraction'] == pytest.approx(len(drew) / 20)
+    w, wo = f['with']['parachute'], f['without']['parachute']
+    assert (w['runs'], wo['runs']) == (len(drew), len(spared))
+    assert w['drogue_on_time_fraction'] == 1.0 and wo['drogue_on_time_fraction'] == 1.0
+    assert w['landing_speed_mean'] == pytest.approx(
+        sum(float(r['vehicle_landing_speed']) for r in drew) / len(drew), rel=1e-12)
+    assert w['landing_speed_mean'] > 3.0 * wo['landing_speed_mean']
+    # the same seed again, in this process: the same rows, bit for bit
+    assert dispersion_cli.main([str(rocket), '--out', str(tmp_path / 'b'), '--workers', '0',
+                                '--quiet']) == 0
+    assert rows_of(tmp_path / 'b') == rows
+
+
+def test_campaign_fault_checked_against_the_vehicle(tmp_path):
+    """An unknown canopy and an id already in the rocket file's faults: are refused."""
+    from forrocket_ros.cli.dispersion import load_campaign
+    from forrocket_ros.errors import ConfigError
+    bad = dict(DROGUE_FAILS, faults=[{'target': 'recovery', 'canopy': 'reserve',
+                                      'kind': 'fail'}])
+    with pytest.raises(ConfigError) as exc:
+        load_campaign(drogue_only_rocket(tmp_path, bad, 'bad.yaml'))
+    assert exc.value.key == 'dispersion.faults[0].canopy' and exc.value.value == 'reserve'
+    path = drogue_only_rocket(tmp_path, DROGUE_FAILS, 'twice.yaml')
+    d = yaml.safe_load(path.read_text())
+    d['faults'] = [{'id': 'drogue_fails', 'target': 'baro', 'kind': 'stuck'}]
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    with pytest.raises(ConfigError) as exc:
+        load_campaign(path)
+    assert exc.value.key == 'dispersion.faults[0].id'
+    # distinct ids: the file's plan first, then the campaign's
+    d['faults'][0]['id'] = 'baro_stuck'
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    _, spec = load_campaign(path)
+    assert [f.id for f in spec.faults.faults] == ['baro_stuck', 'drogue_fails']
 
 
 # ------------------------------------------------------------------ flight --plot
