@@ -419,12 +419,12 @@ def test_campaign_draws_a_drogue_failure_per_run(tmp_path):
     by_seed = {r['seed']: r for r in rows[1::2]}
     for r in drew:
         # the avionics commanded the drogue on time, the canopy never inflated: the run
-        # lands as its ballistic twin (same sample) does, to 0.5 % (the deploy event only
-        # splits the integration step)
+        # lands as its ballistic twin (same sample) does, to 1e-4 (the deploy event only
+        # splits the integration step: 2e-6 seen)
         assert r['avionics_drogue_on_time'] == 'true' and r['drogue_deploy_time']
         assert r['drogue_open_time'] == ''
         twin = float(by_seed[r['seed']]['vehicle_landing_speed'])
-        assert float(r['vehicle_landing_speed']) == pytest.approx(twin, rel=5e-3)
+        assert float(r['vehicle_landing_speed']) == pytest.approx(twin, rel=1e-4)
     slow = max(float(r['vehicle_landing_speed']) for r in spared)
     fast = min(float(r['vehicle_landing_speed']) for r in drew)
     assert fast > 3.0 * slow, (fast, slow)
@@ -438,10 +438,34 @@ def test_campaign_draws_a_drogue_failure_per_run(tmp_path):
     assert w['landing_speed_mean'] == pytest.approx(
         sum(float(r['vehicle_landing_speed']) for r in drew) / len(drew), rel=1e-12)
     assert w['landing_speed_mean'] > 3.0 * wo['landing_speed_mean']
-    # the same seed again, in this process: the same rows, bit for bit
+    # the same seed again, in this process and a shorter campaign: the same rows, bit for bit
     assert dispersion_cli.main([str(rocket), '--out', str(tmp_path / 'b'), '--workers', '0',
-                                '--quiet']) == 0
-    assert rows_of(tmp_path / 'b') == rows
+                                '--runs', '6', '--quiet']) == 0
+    assert rows_of(tmp_path / 'b') == rows[:12]
+
+
+def test_bare_run_with_a_drawn_fault_equals_flight_with_that_plan(tmp_path):
+    """Without avionics the run flies its drawn plan as ``flight`` (batch.fly) flies it."""
+    from forrocket_ros.campaign.runner import run_one
+    from forrocket_ros.cli import batch
+    from forrocket_ros.cli.dispersion import load_campaign
+    camp = {'kind': 'monte_carlo', 'runs': 2, 'seed': 3, 'recovery': ['parachute'],
+            'monte_carlo': {'wind_speed': 2.0},
+            'faults': [{'id': 'drogue_fails', 'target': 'recovery', 'canopy': 'drogue',
+                        'kind': 'fail', 'trigger': {'time': 1.0}}]}
+    config, spec = load_campaign(drogue_only_rocket(tmp_path, camp))
+    for i in range(2):
+        run = inputs.draw(spec, i)
+        assert [f.id for f in run.faults.faults] == ['drogue_fails']
+        row = run_one(config, spec, run)
+        assert row['status'] == 'ok' and row['faults_fired'] == 'drogue_fails', row['error']
+        cfg = inputs.apply(config, spec, run)
+        s = batch.fly(cfg, faults=run.faults, seed=run.seed).summary
+        # the same steps and fault times: equal to the last bit
+        assert row['vehicle_landing_speed'] == s['landing']['speed']
+        assert row['vehicle_landing_time'] == s['landing']['time']
+        assert row['max_mach'] == s['max_mach']['value']
+        assert row['vehicle_landing_speed'] > 100.0          # ballistic (drogue only: ~5x)
 
 
 def test_campaign_fault_checked_against_the_vehicle(tmp_path):

@@ -12,8 +12,8 @@ Two kinds (docs/DISPERSION.md has the reference):
 Every run gets its own seed (``numpy.random.SeedSequence([seed, sample])``): its inputs, its
 sensor noise and the faults it draws from ``faults`` (a fault-plan list, docs/FAULTS.md,
 each fault kept with its ``probability``) depend on the campaign seed and the sample number
-only, never on which worker runs it or in which order. Bad input raises ``ConfigError`` naming the dotted key and
-the value. Units: SI, angles in degrees where the key ends in ``_deg``.
+only, never on which worker runs it or in which order. Bad input raises ``ConfigError``
+naming the dotted key and the value. Units: SI, angles in degrees where the key ends in ``_deg``.
 """
 from collections.abc import Mapping
 from dataclasses import dataclass
