@@ -14,7 +14,9 @@ gives the same rows either way. Writes into DIR (docs/DISPERSION.md has every co
 - ``runs.csv``: one row per run, appended as runs finish (an interrupted campaign keeps
   them; ``--resume`` runs only the missing ones);
 - ``summary.json``: statistics, landing ellipses (1, 2, 3 sigma per body and recovery
-  mode), the farthest landing, avionics-in-the-loop figures;
+  mode), the farthest landing, avionics-in-the-loop figures, and per fault of
+  ``dispersion.faults`` (drawn per run) the runs that drew / fired it and the figures of
+  the runs with and without it;
 - ``landing.kml``, ``landing_map.png``, ``apogee_histogram.png``.
 
 Exit status: 0 done, 2 bad input (the message names the key and value), 1 other failure,
