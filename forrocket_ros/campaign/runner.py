@@ -57,6 +57,15 @@ class ExampleAvionics:
         """Feed one barometer sample; return the canopies to deploy now."""
         return self.detector.update(sample.t, sample.pressure, sample.pressure_variance)
 
+    def pad_time(self, sensors):
+        """Return the pad time [s] its ground reference needs at the barometer's rate."""
+        c = self.detector.config
+        return (c.ground_samples + c.ground_delay + 1) / sensors.baro.rate
+
+    def launched(self, t):
+        """Hear of the ignition at t [s]; return '' or why the detector disarmed itself."""
+        return self.detector.check_launch(t)
+
 
 def load_avionics(logic):
     """Return the avionics class of ``logic`` ('example' or 'package.module:Class')."""
@@ -115,6 +124,7 @@ class _Recorder:
         self.at = {}            # event key -> (t, height_agl, airspeed, lat, lon, east, north)
         self.ground = flight.model.ground_height
         self.refused = 0
+        self.avionics_disarmed = ''     # why the avionics disarmed itself at launch, or ''
         self.deployed = set()
         self.opened = set()
 
@@ -212,7 +222,11 @@ def _fly_avionics(config, inputs, avionics_cls, options, rec_holder, interval):
     config = dataclasses.replace(config)
     config.__dict__['sensors'] = sensors          # the cached_property's slot
     ign = config.launch.ignition_time
-    sim = Simulation(config, seed=inputs.seed, ignition_time=0.0 if ign is None else ign,
+    if ign is None:
+        # a rocket that waits for its launch command is launched once the avionics has seen
+        # the pad (its ``pad_time``, as the demo's readiness handshake does), else at t = 0
+        ign = float(avi.pad_time(sensors)) if hasattr(avi, 'pad_time') else 0.0
+    sim = Simulation(config, seed=inputs.seed, ignition_time=ign,
                      truth_rate=0.0, iip_rate=0.0, faults=inputs.faults)
     flight = sim.flight
     rec = _Recorder(flight)
@@ -239,6 +253,11 @@ def _handle(sim, rec, avi, outputs, event_type):
     events = [o.item for o in outputs if type(o.item) is event_type]
     if events:
         rec.sample(events)
+        for e in events:
+            if e.name == 'ignition' and hasattr(avi, 'launched'):
+                reason = avi.launched(e.t)
+                if reason:
+                    rec.avionics_disarmed = reason
     for o in outputs:
         item = o.item
         if type(item) is event_type:
@@ -286,6 +305,9 @@ def run_one(config, spec, inputs):
         row['status'] = 'ok' if flight.landed else 'not_landed'
         if not flight.landed:
             row['error'] = f'end_time cap {cfg.solver.end_time} s reached before landing'
+        if rec.avionics_disarmed:       # the run flew, but its avionics never could act
+            row['error'] = (row['error'] + '; ' if row['error'] else '') + \
+                f'avionics: {rec.avionics_disarmed}'
     except Exception as exc:   # noqa: BLE001 (a failing run is a row, not a crash)
         row['status'] = 'error'
         tb = traceback.extract_tb(exc.__traceback__)
