@@ -104,9 +104,13 @@ class Background:
                                  f'{self.text[-4000:]}') from None
 
     def interrupt(self, timeout=30.0):
-        """Ctrl-C (SIGINT to the command); return its exit code."""
+        """
+        Press Ctrl-C: SIGINT to the process group, as a terminal sends it; return the code.
+
+        ``ros2 run`` relies on its child getting the signal too.
+        """
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
+            os.killpg(self.proc.pid, signal.SIGINT)
         return self.wait(timeout)
 
     def close(self):
