@@ -184,6 +184,9 @@ def background(ros2_cli, tmp_path):
 
 
 # ---------------------------------------------------------------------- the tests
+# about 25 ros2 commands, each a Python start-up and DDS discovery: 1-2 min on a quiet
+# machine, up to 2.5 min under load 10 (above pytest-timeout's default 240 s is the margin)
+@pytest.mark.timeout(480)
 def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, background,
                                                                tmp_path):
     """``ros2 launch`` (sim alone, real time): everything a user does with the CLI."""
@@ -300,6 +303,7 @@ def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, backgro
     assert not _session_processes(launch.proc.pid), launch.text[-3000:]
 
 
+@pytest.mark.timeout(480)
 def test_launch_with_avionics_in_a_namespace(ros2_cli, background, tmp_path):
     """avionics:=true in a namespace: both parameter files apply; the avionics recovers."""
     rocket = _short_rocket(tmp_path)
