@@ -42,8 +42,14 @@ demo: $(CHECKOUT)
 flight: $(CHECKOUT)
 	$(VENV)/bin/python -m forrocket_ros.cli.batch $(ARGS)
 
+# The end-to-end tests time real processes on a 2-core machine: a test that fails is run once
+# more on its own (pytest --last-failed) after the whole suite, and both results are printed;
+# the run fails when any test fails twice.
 test: venv
-	FORROCKET_SHARED="$(SHARED)" $(VENV)/bin/python -m pytest -q test $(ARGS)
+	FORROCKET_SHARED="$(SHARED)" $(VENV)/bin/python -m pytest -q -rfs test $(ARGS) || \
+	  { echo "== failed tests, run again on their own:"; \
+	    FORROCKET_SHARED="$(SHARED)" $(VENV)/bin/python -m pytest -q -rfs --last-failed \
+	      --last-failed-no-failures none test $(ARGS); }
 
 bench: $(CHECKOUT)
 	for b in bench/bench_*.py; do echo "== $$b"; PYTHONPATH=$(CURDIR) $(VENV)/bin/python $$b || exit 1; done

@@ -134,7 +134,7 @@ def test_end_time_cap_last_sample_is_at_the_cap(tmp_path, end_time):
     height = [float(r[header.index('height')]) for r in rows[1:]]
     assert t[-1] == cap and t[-2] < cap
     s = json.loads(summary.read_text())
-    assert s['end'] == {'time': cap, 'reason': 'end_time cap'}
+    assert {k: s['end'][k] for k in ('time', 'reason')} == {'time': cap, 'reason': 'end_time cap'}
     assert s['events'][-1]['name'] == 'end' and s['events'][-1]['time'] == cap
     # each row holds its own instant: the state at the cap and just before it differ, and
     # match a Flight stepped to those instants on its own

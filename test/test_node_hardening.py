@@ -144,20 +144,21 @@ def test_demo_stops_cleanly_on_a_signal(tmp_path, sig):
 
 
 def test_demo_ends_at_the_cap_of_the_forrocket_sample(tmp_path):
-    # the sample with its Flight End Time at 12 s instead of 100 s (the same path, shorter)
+    # the sample with its Flight End Time at 40 s instead of 100 s (the same path, shorter;
+    # the cap counts from the node's start, so it leaves the avionics' start-up its time)
     folder = copy_sample(tmp_path)
     sequence = folder / 'sample_sequence_of_event.json'
     text = sequence.read_text()
     assert '"Flight End Time [s]": 100.0' in text
     sequence.write_text(text.replace('"Flight End Time [s]": 100.0',
-                                     '"Flight End Time [s]": 12.0'))
+                                     '"Flight End Time [s]": 40.0'))
     proc = demo('--rtf', '4', '--config', str(folder / 'sample_config_solver.json'),
                 '--launch-delay', '0.5', '--timeout', '150', '--status-period', '2')
     out, _ = proc.communicate(timeout=200)
     assert proc.returncode == 0, out
     assert "has no canopy 'drogue'" in out and "has no canopy 'main'" in out, out
-    assert re.search(r'>> +[\d.]+ s  end end_time cap', out), out
-    assert 'ended at the end-time cap, t = 12.00 s' in out, out
+    assert re.search(r'>> +(?:T[+-]|t )?[\d.]+ s  end end_time cap', out), out
+    assert 'ended at the end-time cap, t = 40.00 s' in out, out
     assert 'Traceback' not in out
 
 
@@ -185,6 +186,6 @@ def test_demo_on_a_loaded_machine_opens_the_main_in_its_band(tmp_path):
             b.wait()
     assert proc.returncode == 0, out
     assert 'outcome check passed' in out and '[avionics] ready' in out, out
-    main = re.search(r'main deployed at [\d.]+ s, ([\d.]+) m above ground', out)
+    main = re.search(r'main deployed at (?:T\+)?[\d.]+ s, ([\d.]+) m above ground', out)
     assert main and math.isclose(float(main.group(1)), 300.0, abs_tol=30.0), out
-    assert re.search(r'>> +[\d.]+ s  launch command', out), out     # by the handshake
+    assert re.search(r'>> +(?:T[+-]|t )?[\d.]+ s  launch command', out), out   # handshake
