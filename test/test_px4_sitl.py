@@ -308,6 +308,9 @@ def test_px4_flies_the_rocket_through_the_installed_node(sim_install, ros_env, t
     listener.subscribe(String, 'events', EVENTS_QOS)
     sim = SimProcess(sim_install, ros_env, params={
         'config': str(path), 'mode': 'fast', 'seed': 3,
+        # keep stepping after the landing (fast mode would idle): PX4's clock is the sim's,
+        # and its log must run past the touchdown
+        'after_landing': 'continue',
         'mavlink_url': 'tcpin:127.0.0.1:4560',
         'mavlink_launch_channel': LAUNCH_CHANNEL,
         'mavlink_parachute_channel': PARACHUTE_CHANNEL})
