@@ -303,19 +303,6 @@ def test_yaml_stage_errors_name_the_key(tmp_path, change, words):
         load_config(p)
 
 
-def test_the_loop_refuses_a_multi_stage_config_clearly(tmp_path, capsys):
-    # the sensors/node/MAVLink loop flies one body: a staged config is a ConfigError there,
-    # never a silent single-stage flight of the stack
-    from forrocket_ros.cli import batch
-    from forrocket_ros.simulation.loop import Simulation
-    cfg = load_config(YAML)
-    with pytest.raises(ConfigError, match='multi-stage'):
-        Simulation(cfg)
-    assert batch.main([str(YAML), '--bag', str(tmp_path / 'b'), '--quiet']) == 2
-    assert 'multi-stage' in capsys.readouterr().err
-    assert not (tmp_path / 'b').exists()
-
-
 def _pad_euler(tr, lat0, lon0):
     """Return 3-2-1 angles [rad] of the body relative to the launch pad's NED frame."""
     from forrocket_ros.core.frames import (dcm_ned_ecef, dcm_to_euler321, mat_mul,

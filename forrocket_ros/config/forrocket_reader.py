@@ -457,4 +457,5 @@ def load_forrocket(path):
                      engine=first.engine, recovery=first.recovery, wind=wind,
                      solver=SolverConfig(output_interval=first.step,
                                          end_time=max(st.end_time for st in files)),
-                     sensors_raw=None, stages=stages, sequence=first.sequence)
+                     sensors_raw=None, stages=stages, sequence=first.sequence,
+                     avionics_stage=max(len(stages) - 1, 0))

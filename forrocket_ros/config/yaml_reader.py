@@ -8,6 +8,7 @@ from collections.abc import Mapping
 import dataclasses
 import math
 from pathlib import Path
+import re
 
 from forrocket_ros.config.faults import fault_plan_from_mapping
 from forrocket_ros.config.reading import (_is_number, _REQUIRED, check_engine, check_vehicle,
@@ -304,6 +305,7 @@ def _yaml_solver(s):
 # ------------------------------------------------------------------ stages (README, "Stages")
 
 MAX_STAGES = 3
+STAGE_NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]{0,63}')   # a ROS name token
 MAX_SPEED = 1.0e4            # largest accepted initial speed component [m/s]
 
 
@@ -399,6 +401,9 @@ def _yaml_stages(top):
         name = s.string('name', f'stage{i + 1}')
         if not name or name in {p[0] for p in parts}:
             raise s.error('name', name, 'stage names must be unique and not empty')
+        if not STAGE_NAME.fullmatch(name):
+            raise s.error('name', name, 'a stage name is a letter then letters, digits or _ '
+                          '(it names ROS topics: truth/<name>/pose)')
         vehicle = _yaml_vehicle(s.section('vehicle'))
         engine = _yaml_engine(s.section('engine'), vehicle.propellant_mass)
         recovery = _yaml_recovery(s.section('recovery', required=False))

@@ -61,7 +61,8 @@ class Event:
     sequence (``core.sequence``): 'separation' (value: mass shed [kg]), 'jettison' (detail:
     its name, value: mass [kg]), 'despin' (value: the roll rate before [rad/s]), 'program'
     (detail 'start' / 'end'); ``detail`` of 'separation', 'ignition', 'despin': the cause
-    ('time', 'burnout', 'command').
+    ('time', 'burnout', 'command'). ``body``: the stage name of the body that had it in a
+    multi-stage flight (``simulation.loop``; '' for a single-stage vehicle).
     """
 
     name: str
@@ -69,3 +70,4 @@ class Event:
     height: float             # CG height above the ellipsoid [m]
     detail: str = ''          # canopy name, cause ('command', 'apogee', 'altitude', 'time'), ...
     value: float = float('nan')  # event's figure where it has one (max Q [Pa], throttle [-])
+    body: str = ''            # stage name of the body in a multi-stage flight, '' otherwise

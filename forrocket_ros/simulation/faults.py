@@ -104,6 +104,16 @@ class FaultRunner:
             self._arm(f)
         self._refresh()
 
+    def follow(self, flight):
+        """
+        Act on ``flight`` from now on: the body carrying the avionics changed (a separation).
+
+        Armed and active faults stay; event and altitude triggers watch the new body.
+        """
+        self.flight = flight
+        self._seen = len(flight.events)
+        self._last_agl = None
+
     def _arm(self, f):
         self.ids.add(f.id)
         trig = f.trigger

@@ -29,18 +29,32 @@ flight time``. ``Output.stamp`` is in clock time; the items keep their own fligh
 (``item.t``). Consumers that follow the clock (ROS ``/clock``, MAVLink ``time_usec``) never see
 time jump backwards.
 
-Commands (:meth:`launch`, :meth:`deploy`, :meth:`set_throttle`) go straight to the Flight and
-raise ``errors.CommandError`` unchanged when refused (the flight is then unchanged); events
+Commands (:meth:`launch`, :meth:`deploy`, :meth:`set_throttle`, and the sequence's
+:meth:`separate`, :meth:`ignite`, :meth:`jettison`, :meth:`despin`) go straight to the flight
+and raise ``errors.CommandError`` unchanged when refused (the flight is then unchanged); events
 they cause appear in the next :meth:`advance_to`. The object is not thread-safe: a threaded
 driver holds one lock around every call.
+
+Multi-stage vehicles (``config.stages``; ``core.staging.StagedFlight``). Every body flies to
+its own landing; ``flight`` is the body that carries the avionics stage
+(``config.avionics_stage``): the stack until that stage separates from the stage below, then
+its own body. The sensors read it, ``Truth`` and ``ImpactSample`` outputs (``body`` '') are
+its, and commands without a stage name act on it. Every other body flying gives
+:class:`BodyTruth` and an ``ImpactSample`` with ``body`` = its stage name on the same
+schedules. Every event carries ``body`` = the stage name of the body that had it (the stack's
+are stage 1's). The flight is :attr:`landed` when every body flying has landed (a stack that
+lands unseparated ends it too). The fault plan acts on the carrying body (it follows the
+avionics at a separation).
 """
+import dataclasses
 from dataclasses import dataclass
 import functools
 from typing import Any, NamedTuple, Optional
 
 from forrocket_ros.config.faults import fault_from_mapping
 from forrocket_ros.core.flight import Flight
-from forrocket_ros.core.state import Event
+from forrocket_ros.core.staging import StagedFlight
+from forrocket_ros.core.state import Event, Truth
 from forrocket_ros.errors import CommandError, ConfigError
 from forrocket_ros.sensors import SensorSuite
 from forrocket_ros.sensors.faults import SensorFaults
@@ -76,6 +90,14 @@ class ImpactSample:
     t: float
     point: Optional[Any]
     ground_height: float
+    body: str = ''        # multi-stage: stage name of a body not carrying the avionics
+
+
+class BodyTruth(NamedTuple):
+    """Truth of a body that does not carry the avionics (multi-stage flights)."""
+
+    body: str             # its stage name
+    truth: Truth
 
 
 class Simulation:
@@ -117,16 +139,21 @@ class Simulation:
 
     # -------------------------------------------------------------------------- state
     def _start_flight(self):
-        if self._ignition_time is _DEFAULT:
-            self.flight = Flight(self.config)
+        kw = {} if self._ignition_time is _DEFAULT else {'ignition_time': self._ignition_time}
+        if self.config.stages:
+            self.staged = StagedFlight(self.config, **kw)
+            self.flight = self.staged.carrier(self.config.avionics_stage)
         else:
-            self.flight = Flight(self.config, ignition_time=self._ignition_time)
+            self.staged = None
+            self.flight = Flight(self.config, **kw)
+        self._seen = []             # multi-stage: events drained per body
         self._n_events = 0
         self._k_truth = 0
         self._k_iip = 0
         self._next_truth = 0.0 if self.truth_rate > 0.0 else float('inf')
         self._next_iip = 0.0 if self.iip_rate > 0.0 else float('inf')
         self._truth = None
+        self._truth_of = None
         self._last_view = None
         self._next_sensor = self.sensors.next_time()
         self.faults.start(self.flight)
@@ -149,8 +176,36 @@ class Simulation:
 
     @property
     def landed(self):
-        """Return True once the vehicle is on the ground after a flight."""
-        return self.flight.landed
+        """Return True once the vehicle (multi-stage: every body flying) is on the ground."""
+        if self.staged is None:
+            return self.flight.landed
+        return all(f.landed for f in self.staged.bodies)
+
+    @property
+    def ended(self):
+        """Return True once the flight (every body) has reached the end-time cap."""
+        if self.staged is None:
+            return self.flight.ended
+        return self.staged.ended and not self.landed
+
+    @property
+    def carrier_name(self):
+        """Return the stage name of the body carrying the avionics ('' for one stage)."""
+        if self.staged is None:
+            return ''
+        return self.staged.names[self.staged.bodies.index(self.flight)]
+
+    @property
+    def stage_names(self):
+        """Return the vehicle's stage names (() for a single stage)."""
+        return tuple(st.name for st in self.config.stages)
+
+    @property
+    def bodies(self):
+        """Return ``[(stage name, Flight)]`` of the bodies flying ('' for one stage)."""
+        if self.staged is None:
+            return [('', self.flight)]
+        return list(zip(self.staged.names, self.staged.bodies))
 
     @property
     def canopies(self):
@@ -164,8 +219,10 @@ class Simulation:
 
     def truth(self):
         """Return ``state.Truth`` at the current time (cached until the flight moves)."""
-        if self._truth is None or self._truth.t != self.flight.t:
+        if self._truth is None or self._truth.t != self.flight.t \
+                or self._truth_of is not self.flight:
             self._truth = self.flight.truth()
+            self._truth_of = self.flight
         return self._truth
 
     def next_time(self):
@@ -184,7 +241,8 @@ class Simulation:
         self._pending = []
         flight = self.flight
         events = flight.events
-        if len(events) > self._n_events:
+        staged = self.staged
+        if staged is not None or len(events) > self._n_events:
             self._drain_events(out)
         sensors = self.sensors
         epoch = self.epoch
@@ -198,10 +256,13 @@ class Simulation:
             if t_next > t_end + TIME_EPS:
                 break
             if t_next > flight.t:
-                flight.advance_to(t_next)
+                if staged is None:
+                    flight.advance_to(t_next)
+                else:           # every body; the avionics may change body at a separation
+                    flight = self._advance_staged(t_next)
             faults.update()         # (fault triggers due now: their events come next)
             self._next_fault = faults.next_time()
-            if len(events) > self._n_events:
+            if staged is not None or len(events) > self._n_events:
                 self._drain_events(out)
             truth = None
             if t_sensor <= t_next:
@@ -218,20 +279,47 @@ class Simulation:
             if self._next_truth <= t_next:
                 truth = truth or self.truth()
                 out.append(Output(epoch + truth.t, truth))
+                if staged is not None:
+                    for name, f in self.bodies:
+                        if f is not flight:
+                            out.append(Output(epoch + f.t, BodyTruth(name, f.truth())))
                 self._k_truth += 1
                 self._next_truth = self._k_truth / self.truth_rate
             if self._next_iip <= t_next:
                 out.append(Output(epoch + flight.t, self._impact_sample()))
+                if staged is not None:
+                    for name, f in self.bodies:
+                        if f is not flight:
+                            out.append(Output(epoch + f.t, ImpactSample(
+                                f.t, f.impact_point(), self.ground_height, name)))
                 self._k_iip += 1
                 self._next_iip = self._k_iip / self.iip_rate
         if t_end > flight.t:
-            flight.advance_to(t_end)
+            if staged is None:
+                flight.advance_to(t_end)
+            else:
+                self._advance_staged(t_end)
             faults.update()
             self._next_fault = faults.next_time()
             self._drain_events(out)
         return out
 
+    def _advance_staged(self, t):
+        """Advance every body to flight time t [s]; return the body carrying the avionics."""
+        self.staged.advance_to(t)
+        self._follow_carrier()
+        return self.flight
+
+    def _follow_carrier(self):
+        carrier = self.staged.carrier(self.config.avionics_stage)
+        if carrier is not self.flight:      # its stage separated: the sensors go with it
+            self.flight = carrier
+            self.faults.follow(carrier)
+
     def _drain_events(self, out):
+        if self.staged is not None:
+            self._drain_staged(out)
+            return
         events = self.flight.events
         n = len(events)
         if n > self._n_events:
@@ -241,6 +329,27 @@ class Simulation:
                 if e.name == 'landing':
                     self._touchdown(e)
             self._n_events = n
+
+    def _drain_staged(self, out):
+        """Output every body's new events, in time order, each with its ``body`` name."""
+        seen = self._seen
+        new = []
+        for k, (name, f) in enumerate(self.bodies):
+            if k == len(seen):
+                seen.append(0)
+            n = len(f.events)
+            if n > seen[k]:
+                new.extend((e.t, k, dataclasses.replace(e, body=name), f)
+                           for e in f.events[seen[k]:n])
+                seen[k] = n
+        if not new:
+            return
+        new.sort(key=lambda x: (x[0], x[1]))
+        epoch = self.epoch
+        for t, _, e, f in new:
+            out.append(Output(epoch + t, e))
+            if e.name == 'landing' and f is self.flight:
+                self._touchdown(e)
 
     def _touchdown(self, event):
         """Let the IMU feel the landing: the velocity before it to 0 (``Imu.impact``)."""
@@ -265,15 +374,88 @@ class Simulation:
     # -------------------------------------------------------------------------- commands
     def launch(self):
         """Ignite now (``CommandError`` if not on the pad)."""
-        self.flight.launch()
+        self._truth = None        # (a command changes the state now)
+        if self.staged is not None:
+            self.staged.bodies[0].launch()
+        else:
+            self.flight.launch()
 
     def deploy(self, canopy):
-        """Deploy the named parachute now (``CommandError`` if refused)."""
-        self.flight.deploy(canopy)
+        """
+        Deploy the named parachute now (``CommandError`` if refused).
+
+        ``canopy``: a canopy of the body carrying the avionics, or ``STAGE/CANOPY`` for
+        another body of a multi-stage vehicle.
+        """
+        self._truth = None        # (a command changes the state now)
+        stage, sep, name = str(canopy).rpartition('/')
+        if sep and self.staged is not None:
+            self._body('deploy', stage, canopy).deploy(name)
+        else:
+            self.flight.deploy(canopy)
 
     def set_throttle(self, fraction):
         """Set the throttle fraction [0..1] (``CommandError`` if refused)."""
+        self._truth = None        # (a command changes the state now)
         self.flight.set_throttle(fraction)
+
+    def separate(self):
+        """Separate the next stage now (``CommandError`` with the reason if impossible)."""
+        self._truth = None        # (a command changes the state now)
+        if self.staged is None:
+            raise CommandError('separate', None, 'a single-stage vehicle has no stage to '
+                               'separate')
+        self.staged.separate()
+        self._follow_carrier()
+
+    def ignite(self, stage=None):
+        """
+        Ignite a stage's engine in the air now (``CommandError`` if impossible).
+
+        ``stage``: its name; None = the top body flying (the stage separated last). On the
+        pad use :meth:`launch`.
+        """
+        self._truth = None        # (a command changes the state now)
+        if self.staged is None:
+            if stage not in (None, ''):
+                raise CommandError('ignite', stage, 'a single-stage vehicle has no stages')
+            self.flight.ignite()
+            return
+        if stage in (None, ''):
+            stage = self.staged.names[-1]
+            if len(self.staged.bodies) == 1:
+                raise CommandError('ignite', stage, 'no stage has separated yet (the stack '
+                                   'launches with ~/launch)')
+        self.staged.ignite(stage)
+
+    def jettison(self, name, stage=None):
+        """Jettison mass ``name`` (a fairing) of a stage's body (None: the carrying body)."""
+        self._truth = None        # (a command changes the state now)
+        self._body('jettison', stage, name).jettison(name)
+
+    def despin(self, stage=None):
+        """Set a stage's body roll rate to zero now (None: the carrying body)."""
+        self._truth = None        # (a command changes the state now)
+        self._body('despin', stage, stage).despin()
+
+    def note(self, name, detail=''):
+        """Record an Event ``name`` now on the carrying body (a refused command, a fault)."""
+        self.flight.note(name, detail)
+
+    def _body(self, command, stage, value):
+        """Return the Flight a command names by stage (None: the carrying body)."""
+        if stage in (None, ''):
+            return self.flight
+        if self.staged is None:
+            raise CommandError(command, value, f'stage {stage!r}: a single-stage vehicle has '
+                               'no stages')
+        known = self.stage_names
+        if stage not in known:
+            raise CommandError(command, value, f'unknown stage {stage!r} (known: '
+                               f'{", ".join(known)})')
+        if stage not in self.staged.names:
+            raise CommandError(command, value, f'stage {stage!r} has not separated yet')
+        return self.staged.body(stage)
 
     def inject_fault(self, spec):
         """
