@@ -6,6 +6,7 @@ and KML (one folder per stage), all parsed back and checked against the flight i
 """
 import csv
 import json
+import math
 from pathlib import Path
 import subprocess
 import sys
@@ -61,3 +62,52 @@ def test_two_stage_batch_outputs_per_stage(tmp_path):
     assert [f.find(f'{KML}name').text for f in folders] == ['booster', 'sustainer']
     for f in folders:
         assert len(f.find(f'.//{KML}LineString/{KML}coordinates').text.split()) > 100
+
+
+def test_two_stage_flight_bag_records_every_body(tmp_path):
+    # `flight --bag` (as a process) of the two-stage example with fast sensors, to T+30 s:
+    # the sustainer (avionics) on truth/pose, the booster on truth/booster/* from the
+    # separation on, every event with its body; read back with rosbags
+    import yaml
+    from rosbags.highlevel import AnyReader
+    data = yaml.safe_load(YAML.read_text())
+    data['sensors'] = {'imu': {'rate': 100.0}, 'baro': {'rate': 20.0}, 'gnss': {'rate': 5.0},
+                       'mag': {'rate': 10.0}}
+    cfg = tmp_path / 'two.yaml'
+    cfg.write_text(yaml.safe_dump(data))
+    bag = tmp_path / 'bag'
+    res = subprocess.run([sys.executable, '-m', 'forrocket_ros.cli.batch', str(cfg), '--bag',
+                          str(bag), '--end-time', '30', '--seed', '4'], capture_output=True,
+                         text=True, timeout=300, cwd=str(REPO))
+    assert res.returncode == 0, res.stderr
+    with AnyReader([bag]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert {'/truth/booster/pose', '/truth/booster/odom', '/truth/booster/iip'} <= set(conns)
+        evs, booster, sustainer = [], [], []
+        for conn, ns, raw in reader.messages(connections=[
+                conns['/events'], conns['/truth/booster/odom'], conns['/truth/odom']]):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == '/events':
+                evs.append(json.loads(msg.data))
+            elif conn.topic == '/truth/odom':
+                sustainer.append(msg)
+            else:
+                booster.append((ns, msg))
+    sep = next(e for e in evs if e['event'] == 'separation')
+    assert sep['body'] == 'booster' and sep['detail'] == 'burnout'
+    assert {e['body'] for e in evs} == {'booster', 'sustainer'}
+    assert ('sustainer', 'apogee') not in [(e['body'], e['event']) for e in evs]   # T+40 s
+    assert ('booster', 'apogee') in [(e['body'], e['event']) for e in evs]
+    # the booster's truth starts at the separation (50 Hz schedule), with its own child frame
+    assert booster[0][0] >= sep['stamp'] * 1e9 - 1 and booster[0][0] <= (sep['stamp'] + 0.02) * 1e9
+    assert booster[0][1].child_frame_id == 'booster/base_link'
+    assert sustainer[0].child_frame_id == 'base_link'
+    # on the first common stamp after the separation both bodies have flown < 20 ms apart
+
+    def ns(m):
+        return m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+    same = next(m for m in sustainer if ns(m) == ns(booster[0][1]))
+    a, b = booster[0][1].pose.pose.position, same.pose.pose.position
+    assert math.dist((a.x, a.y, a.z), (b.x, b.y, b.z)) < 0.5   # 20 ms x a few m/s^2 apart
+    last = booster[-1][1].pose.pose.position
+    assert sustainer[-1].pose.pose.position.z - last.z > 1000.0

@@ -499,9 +499,6 @@ def main(argv=None):
             if getattr(args, option):
                 check_output_path(getattr(args, option), f'--{option}', args.overwrite,
                                   is_directory=option == 'bag')
-        if args.bag and config.stages:
-            raise ConfigError('<command line>', '--bag', args.bag, 'a multi-stage vehicle '
-                              'cannot be recorded yet (no multi-body loop)')
         result = fly(config, args.interval, args.end_time,
                      trajectory=bool(args.csv or args.kml or args.plot))
         if args.json:

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 import sys
 import time
 
-from forrocket_ros.core.state import Event
 from forrocket_ros.errors import ConfigError, ForRocketError
 from forrocket_ros.outputs import check_output_path
 from forrocket_ros.recording.bag_writer import (BagRecorder, check_storage, RecordingError,
@@ -52,10 +51,14 @@ class Topic:
     qos: object
 
 
-def node_topics():
-    """Return the sim node's topics and QoS (``interface.TOPICS``) in the bag's order."""
-    return tuple(Topic(name, ros_type_name(msg_type), qos)
-                 for name, msg_type, qos in interface.TOPICS)
+def node_topics(config=None):
+    """
+    Return the sim node's topics and QoS (``interface.TOPICS``) in the bag's order.
+
+    With a multi-stage ``config``: also its other bodies' ``truth/<stage>/...`` topics.
+    """
+    topics = interface.TOPICS if config is None else interface.topics_for(config)
+    return tuple(Topic(name, ros_type_name(msg_type), qos) for name, msg_type, qos in topics)
 
 
 def node_defaults():
@@ -137,6 +140,9 @@ def write_flight_bag(config, path, seed, storage='mcap', overwrite=False, *,
     """
     Fly ``config`` (a SimConfig, or a config file path) from the pad to landing into a bag.
 
+    A multi-stage vehicle flies until every body has landed; its other bodies' truth goes to
+    ``truth/<stage>/...`` (``interface.topics_for``).
+
     ``path``: the bag directory (never overwritten unless ``overwrite``); ``seed``: sensor
     noise seed (int); ``storage``: 'mcap' or 'sqlite3'. ``ignition_time`` [s]: default the
     config's, or 0 if the config waits for a launch command. ``end_time`` [s]: stop there if
@@ -161,7 +167,7 @@ def write_flight_bag(config, path, seed, storage='mcap', overwrite=False, *,
     if end_time is None:
         end_time = getattr(getattr(config, 'solver', None), 'end_time', None)
     defaults = node_defaults()
-    topics = node_topics()
+    topics = node_topics(config)
     types = {t.name: t.type_name for t in topics}
     sim = Simulation(config, seed=seed, ignition_time=ignition_time,
                      truth_rate=defaults['truth_rate'], iip_rate=defaults['iip_rate'])
@@ -175,8 +181,7 @@ def write_flight_bag(config, path, seed, storage='mcap', overwrite=False, *,
         for topic in topics:
             rec.add_topic(topic.name, topic.type_name, topic.qos)
         write = rec.write
-        landed = False
-        while not landed:       # the node's stepping loop, without the wall clock
+        while not sim.landed:   # the node's stepping loop, without the wall clock
             t_next = sim.next_time()
             if end_time is not None and t_next > end_time:
                 break
@@ -186,8 +191,6 @@ def write_flight_bag(config, path, seed, storage='mcap', overwrite=False, *,
             outputs = sim.advance_to(t_next)
             for topic, msg, ns in translate.step(outputs, sim.t, sim.truth()):
                 write(topic, types[topic], serialize_message(msg), ns)
-            landed = any(isinstance(o.item, Event) and o.item.name == 'landing'
-                         for o in outputs)
         counts = rec.counts()
         messages = rec.message_count
     size = sum(p.stat().st_size for p in rec.path.iterdir())

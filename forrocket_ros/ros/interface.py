@@ -3,7 +3,8 @@ The sim node's interface in one table: its topics with their QoS, and its parame
 
 ``TOPICS``: (name, message type, QoS) of every topic the node publishes, in
 ``ros_msgs.TOPIC_TYPES`` order; the node creates its publishers from it and ``flight_bag``
-declares the same topics in a bag. ``PARAMETERS``: name -> (default, ParameterDescriptor)
+declares the same topics in a bag (``topics_for(config)`` adds a multi-stage vehicle's other
+bodies). ``PARAMETERS``: name -> (default, ParameterDescriptor)
 with ranges, declared by the node (``RECORD_PARAMETERS`` and the bridge's ``mavlink_*`` among
 them); ``config/sim.yaml`` matches it (tested).
 """
@@ -31,6 +32,20 @@ _QOS = {'truth/pose': RELIABLE_QOS, 'truth/odom': RELIABLE_QOS, 'truth/iip': REL
         'events': EVENTS_QOS, 'diagnostics': RELIABLE_QOS, '/clock': CLOCK_QOS}
 TOPICS = tuple((name, msg_type, _QOS.get(name, SENSOR_QOS))
                for name, msg_type in ros_msgs.TOPIC_TYPES)
+
+
+def topics_for(config):
+    """
+    Return the topics of a node flying ``config``: TOPICS, then the other bodies' truth.
+
+    A multi-stage vehicle's stages other than the avionics stage get
+    ``truth/<stage>/pose|odom|iip`` (reliable, as the carrying body's truth topics); they
+    carry messages while that stage flies as a body of its own (after its separation).
+    """
+    stages = getattr(config, 'stages', ())
+    others = [st.name for i, st in enumerate(stages) if i != config.avionics_stage]
+    return TOPICS + tuple((name, msg_type, RELIABLE_QOS)
+                          for name, msg_type in ros_msgs.body_topic_types(others))
 
 
 def _descriptor(description, kind, read_only=False, float_range=None, int_range=None):

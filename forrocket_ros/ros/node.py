@@ -28,7 +28,7 @@ from forrocket_ros.core.state import Event
 from forrocket_ros.errors import CommandError, ConfigError, cut, shown
 from forrocket_ros.ros import flight_bag, ros_msgs
 from forrocket_ros.ros.interface import (AFTER_LANDING, KIND_TEXT, MODES, PARAMETERS,
-                                         RELIABLE_QOS, TOPICS)
+                                         RELIABLE_QOS, topics_for)
 from forrocket_ros.ros.main import run_node, warn_unknown_overrides
 from forrocket_ros.sensors.config import noise_variances
 from forrocket_ros.simulation.loop import Simulation
@@ -49,6 +49,34 @@ MAVLINK_WALL_BUDGET = 0.05   # [s] longest lockstep wait per step (then the lock
 LOG_THROTTLE = 1.0         # [s] shortest interval between two repeated warnings
 LOG_KINDS = 64             # distinct rejection messages logged unthrottled (first of each)
 MAX_FAULT_COMMAND = 4096     # [characters] longest cmd/fault message accepted
+MAX_STAGE_COMMAND = 200      # [characters] longest cmd/stage message accepted
+STAGE_VERBS = ('separate', 'ignite', 'jettison', 'despin')
+
+
+def parse_stage_command(text):
+    """
+    Return ``(verb, stage, name)`` of a cmd/stage text (CommandError naming it if malformed).
+
+    ``separate`` | ``ignite [STAGE]`` | ``jettison [STAGE/]NAME`` | ``despin [STAGE]``;
+    a missing stage is None (the Simulation's default body), name only for jettison.
+    """
+    if len(text) > MAX_STAGE_COMMAND:
+        raise CommandError('stage', f'<{len(text)} characters>',
+                           f'longer than {MAX_STAGE_COMMAND} characters')
+    words = text.split()
+    if not words or words[0] not in STAGE_VERBS:
+        raise CommandError('stage', text, f'expected one of {", ".join(STAGE_VERBS)} '
+                           '(docs/NODE.md, "Stages")')
+    verb, args = words[0], words[1:]
+    most = {'separate': 0, 'ignite': 1, 'jettison': 1, 'despin': 1}[verb]
+    if len(args) > most or (verb == 'jettison' and not args):
+        usage = {'separate': 'separate', 'ignite': 'ignite [STAGE]',
+                 'jettison': 'jettison [STAGE/]NAME', 'despin': 'despin [STAGE]'}[verb]
+        raise CommandError('stage', text, f'expected {usage!r}')
+    if verb == 'jettison':
+        stage, _, name = args[0].rpartition('/')
+        return verb, stage or None, name
+    return verb, args[0] if args else None, None
 
 
 def _parameter_reason(exc, default, descriptor):
@@ -122,7 +150,7 @@ class SimNode(Node):
         self._clock_t = None        # simulation time last published on /clock [s]
 
         self._pub = {name: self.create_publisher(msg_type, name, qos)
-                     for name, msg_type, qos in TOPICS}
+                     for name, msg_type, qos in topics_for(self._config)}
         # record_path set: every publish is also written to the bag (sim time as timestamp)
         try:
             self._recorder = flight_bag.record_publishers(self._pub, p, lambda: self._sim.t)
@@ -135,6 +163,11 @@ class SimNode(Node):
         self.create_subscription(String, 'cmd/deploy', self._on_deploy, RELIABLE_QOS)
         self.create_subscription(Float64, 'cmd/throttle', self._on_throttle, RELIABLE_QOS)
         self.create_subscription(String, 'cmd/fault', self._on_fault, RELIABLE_QOS)
+        self.create_subscription(String, 'cmd/stage', self._on_stage, RELIABLE_QOS)
+        self.create_service(Trigger, '~/separate',
+                            lambda req, resp: self._stage_service('separate', resp))
+        self.create_service(Trigger, '~/ignite',
+                            lambda req, resp: self._stage_service('ignite', resp))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._thread = threading.Thread(target=self._run, name='sim-stepping', daemon=True)
         self.get_logger().info(
@@ -146,7 +179,13 @@ class SimNode(Node):
                 "on the rocket file's triggers and cmd/deploy, ") + (
                 f'ignition at t = {ignition:g} s' if ignition is not None
                 else 'waiting on the pad for ~/launch')
-            + (f", MAVLink HIL on {p['mavlink_url']}" if self._mavlink is not None else ''))
+            + (f", MAVLink HIL on {p['mavlink_url']}" if self._mavlink is not None else '')
+            + (self._stages_text() if self._config.stages else ''))
+
+    def _stages_text(self):
+        names = self._sim.stage_names
+        return (f'; stages {", ".join(names)}, avionics in '
+                f'{names[self._config.avionics_stage]} (cmd/stage, ~/separate, ~/ignite)')
 
     def _declare(self, name, default, descriptor):
         """Declare a parameter; a bad override is a ConfigError naming it (exit code 2)."""
@@ -227,7 +266,7 @@ class SimNode(Node):
     def _idle_after_landing(self):
         """Return True when the flight is over and ``after_landing`` says not to step on."""
         sim = self._sim
-        if not (sim.landed or sim.flight.ended):
+        if not (sim.landed or sim.ended):
             self._idle = False
             return False
         policy = self.p['after_landing']
@@ -283,7 +322,7 @@ class SimNode(Node):
                 published += 1
             if type(item) is Event:
                 self._log_event(item)
-                if item.name == 'end':
+                if item.name == 'end' and self._sim.ended:
                     self._end_flight(item)
         self._counts['published'] += published
         if t_now != self._clock_t:    # (a lockstep wait may return without stepping)
@@ -309,10 +348,11 @@ class SimNode(Node):
     def _log_event(self, event):
         agl = event.height - self._ground
         detail = f' ({event.detail})' if event.detail else ''
+        body = f' of {event.body}' if event.body else ''
         met = self._translator.mission.met(event.t)
         when = t_plus(met) if met is not None else f'flight time {event.t:.3f} s'
         self.get_logger().info(
-            f'event {event.name}{detail} at {when}, {fixed(agl, 1)} m above ground')
+            f'event {event.name}{body}{detail} at {when}, {fixed(agl, 1)} m above ground')
 
     def _end_flight(self, event):
         """Stop stepping at the end-time cap (the last outputs are those at the cap)."""
@@ -331,7 +371,12 @@ class SimNode(Node):
             resyncs = self._pacer.resyncs
             mav = self._mavlink.counters_snapshot() if self._mavlink is not None else None
             self._counts['dropped_nonfinite'] = self._translator.dropped
-            flight_status = self._translator.flight_status(truth)
+            extra = ()
+            if self._config.stages:     # which body the avionics ride on, who is flying
+                extra = (('avionics_body', self._sim.carrier_name),
+                         ('bodies', ', '.join(name for name, _ in self._sim.bodies)),
+                         ('landed', ', '.join(n for n, f in self._sim.bodies if f.landed)))
+            flight_status = self._translator.flight_status(truth, extra)
             faults_status = self._faults_status()
         self._last_summary = summary
         realtime = mode == 'realtime'
@@ -421,6 +466,60 @@ class SimNode(Node):
                                           f'command {text[:100]!r}: {reason}'[:500])
             except Exception:   # noqa: BLE001
                 pass
+
+    def _stage_command(self, verb, stage=None, name=None):
+        """Carry out a stage command on the Simulation (CommandError when refused)."""
+        with self._lock:
+            sim = self._sim
+            if verb == 'separate':
+                sim.separate()
+            elif verb == 'ignite':
+                sim.ignite(stage)
+            elif verb == 'jettison':
+                sim.jettison(name, stage)
+            else:
+                sim.despin(stage)
+            met = self._translator.mission.met(sim.flight_time)
+        return f'{verb} at {t_plus(met) if met is not None else "sim time %.3f s" % sim.t}'
+
+    def _refused_stage(self, text, reason):
+        """Log a refused stage command and record it as a 'command_rejected' event."""
+        self._reject('stage', text, reason)
+        try:
+            with self._lock:
+                self._sim.note('command_rejected', f'stage {text!r}: {reason}'[:500])
+        except Exception:   # noqa: BLE001: (the node never dies on input)
+            pass
+
+    def _on_stage(self, msg):
+        """
+        Carry out a cmd/stage message (docs/NODE.md, "Stages").
+
+        Accepted: its event follows on /events; refused: logged and a 'command_rejected'
+        event naming the command and the reason.
+        """
+        text = msg.data.strip()
+        try:
+            done = self._stage_command(*parse_stage_command(text))
+            self.get_logger().info(f'stage command {shown(text)} accepted: {done}')
+        except CommandError as exc:
+            self._refused_stage(text[:MAX_STAGE_COMMAND], exc.reason)
+        except Exception as exc:   # noqa: BLE001: the node never dies on input
+            self._refused_stage(text[:MAX_STAGE_COMMAND], f'{type(exc).__name__}: {exc}')
+
+    def _stage_service(self, verb, response):
+        """~/separate and ~/ignite (the top body's stage): the answer says what happened."""
+        try:
+            response.message = self._stage_command(verb)
+            response.success = True
+            self.get_logger().info(f'~/{verb}: {response.message}')
+        except Exception as exc:   # noqa: BLE001: every call gets an answer
+            reason = exc.reason if isinstance(exc, CommandError) else \
+                f'{type(exc).__name__}: {exc}'
+            self._refused_stage(verb, reason)
+            response.success = False
+            response.message = f'{verb} refused: {reason}'
+        return response
 
     def _reject(self, command, value, reason):
         # values echoed from input are cut; the first of each kind is logged, repeats (and

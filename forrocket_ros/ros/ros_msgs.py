@@ -360,7 +360,8 @@ def event_json(event, stamp, **extra):
     (since the start of this flight, i.e. since the last reset: not a T+); ``height`` [m above
     the ellipsoid]; ``value`` is null where the event has no figure (JSON has no NaN).
     ``extra`` keys are added as given (e.g. ``height_agl``, and ``met``: the mission elapsed
-    time [s since ignition], null before ignition).
+    time [s since ignition], null before ignition). A multi-stage vehicle's events also have
+    ``body``: the stage name of the body that had the event.
     """
     record = {
         'event': event.name,
@@ -370,6 +371,8 @@ def event_json(event, stamp, **extra):
         'detail': event.detail,
         'value': _json_number(event.value),
     }
+    if event.body:
+        record['body'] = event.body
     for key, value in extra.items():
         record[key] = _json_number(value) if isinstance(value, float) else value
     return json.dumps(record, sort_keys=False, allow_nan=False)
@@ -433,6 +436,21 @@ TOPIC_TYPES = (
     ('diagnostics', DiagnosticArray),
     ('/clock', Clock),
 )
+# truth of the bodies that do not carry the avionics (multi-stage vehicles): per stage name
+BODY_TOPIC_TYPES = (('pose', PoseStamped), ('odom', Odometry), ('iip', NavSatFix))
+
+
+def body_topic(stage, kind):
+    """Return the topic of a non-carrying body's truth: ``truth/<stage>/<kind>``."""
+    return f'truth/{stage}/{kind}'
+
+
+def body_topic_types(stages):
+    """Return ``(topic, type)`` of the truth topics of the named stages' bodies."""
+    return tuple((body_topic(stage, kind), msg_type)
+                 for stage in stages for kind, msg_type in BODY_TOPIC_TYPES)
+
+
 # the node parameters a Translator reads (frame ids and the GNSS service bitfield)
 TRANSLATOR_PARAMETERS = ('world_frame', 'body_frame', 'imu_frame', 'baro_frame', 'gnss_frame',
                          'earth_frame', 'gnss_service')
@@ -452,7 +470,9 @@ class Translator:
     (for a publisher that serialises at once, at 1 kHz; the caller must be done with the
     previous one).
 
-    ``topic`` is a name of ``TOPIC_TYPES``. An output gives zero, one or two messages (a
+    ``topic`` is a name of ``TOPIC_TYPES`` or, for a multi-stage vehicle's other bodies
+    (``BodyTruth``, an ``ImpactSample`` with a ``body``), of ``body_topic_types`` (odometry
+    child frame ``<stage>/<body_frame>``). An output gives zero, one or two messages (a
     barometer sample gives pressure and temperature; GNSS with a fix, fix and velocity). A
     message a builder refuses (a non-finite value) is left out and counted in ``dropped``.
     Items of other types give nothing. The last impact point is kept for
@@ -462,7 +482,7 @@ class Translator:
     def __init__(self, variances, ground_height, params, reuse=False):
         from forrocket_ros.core.state import Event, Truth
         from forrocket_ros.sensors.samples import BaroSample, GnssSample, ImuSample, MagSample
-        from forrocket_ros.simulation.loop import ImpactSample
+        from forrocket_ros.simulation.loop import BodyTruth, ImpactSample
         self.variances = dict(variances)
         self.ground_height = float(ground_height)
         self.params = {name: params[name] for name in TRANSLATOR_PARAMETERS}
@@ -473,7 +493,7 @@ class Translator:
         self._by_type = {
             ImuSample: self._imu, MagSample: self._mag, BaroSample: self._baro,
             GnssSample: self._gnss, Truth: self._truth, ImpactSample: self._iip,
-            Event: self._event,
+            Event: self._event, BodyTruth: self._body_truth,
         }
 
     def translate(self, stamp, item):
@@ -516,10 +536,20 @@ class Translator:
         return (('truth/pose', pose_msg(truth, stamp, p['world_frame'])),
                 ('truth/odom', odometry_msg(truth, stamp, p['world_frame'], p['body_frame'])))
 
+    def _body_truth(self, stamp, item):
+        p = self.params
+        return ((body_topic(item.body, 'pose'), pose_msg(item.truth, stamp, p['world_frame'])),
+                (body_topic(item.body, 'odom'), odometry_msg(
+                    item.truth, stamp, p['world_frame'], f"{item.body}/{p['body_frame']}")))
+
     def _iip(self, stamp, s):
-        self.last_iip = s
-        return (('truth/iip', iip_msg(s.point, stamp, self.params['earth_frame'],
-                                      s.ground_height)),)
+        topic = 'truth/iip'
+        if s.body:
+            topic = body_topic(s.body, 'iip')
+        else:
+            self.last_iip = s       # (the carrying body's, for flight_status)
+        return ((topic, iip_msg(s.point, stamp, self.params['earth_frame'],
+                                s.ground_height)),)
 
     def _event(self, stamp, event):
         met = self.mission.observe(event)
@@ -555,6 +585,7 @@ class Translator:
                        ('iip_time_of_flight', iip.point.time_of_flight)]
         return values
 
-    def flight_status(self, truth):
+    def flight_status(self, truth, extra=()):
         """Return the 'sim: flight' ``DiagnosticStatus`` (level OK, message = phase)."""
-        return diagnostic_status(FLIGHT_STATUS, DIAG_OK, truth.phase, self.flight_values(truth))
+        return diagnostic_status(FLIGHT_STATUS, DIAG_OK, truth.phase,
+                                 self.flight_values(truth) + list(extra))
