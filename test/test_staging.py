@@ -100,6 +100,40 @@ def test_upper_stage_starts_from_the_stack_state_exactly():
     assert p_after == pytest.approx(p_before, rel=1e-15, abs=1e-12)
 
 
+
+def test_a_separation_impulse_conserves_momentum_and_parts_the_bodies(tmp_path):
+    # separation.delta_v 2.5 m/s: the bodies part at that speed along the stack's nose axis;
+    # oracle: momentum before = after (to rounding) and the relative velocity is exactly
+    # delta_v along body x (C^BN's first row in NED), with the split m_upper / m_stack
+    import yaml
+    data = yaml.safe_load(YAML.read_text())
+    data['stages'][0]['separation'] = {'trigger': 'time', 'time': 7.0, 'delta_v': 2.5}
+    p = tmp_path / 'kick.yaml'
+    p.write_text(yaml.safe_dump(data))
+    staged = StagedFlight(load_config(p))
+    staged.advance_to(7.0 - 1e-9)
+    before = staged.bodies[0].truth()
+    staged.advance_to(7.0)
+    a, b = (f.truth() for f in staged.bodies)
+    m = before.mass
+    assert (a.mass, b.mass) == pytest.approx((m - 27.0, 27.0), abs=1e-9)
+    # 1 ns of flight between `before` and the split: the stack's acceleration (~g + drag)
+    # moves its momentum by < 1e-6 kg m/s
+    p_before = [m * v for v in before.v_ned]
+    p_after = [a.mass * va + b.mass * vb for va, vb in zip(a.v_ned, b.v_ned)]
+    assert p_after == pytest.approx(p_before, abs=1e-5)
+    rel = [vb - va for va, vb in zip(a.v_ned, b.v_ned)]
+    nose = a.dcm_bn[0]
+    assert rel == pytest.approx([2.5 * x for x in nose], abs=1e-9)
+    assert [va - v for va, v in zip(a.v_ned, before.v_ned)] == pytest.approx(
+        [-2.5 * 27.0 / m * x for x in nose], abs=1e-6)
+    assert a.r_ecef == b.r_ecef and a.dcm_bn == b.dcm_bn
+    with pytest.raises(ConfigError, match='delta_v'):
+        data['stages'][0]['separation']['delta_v'] = -1.0
+        p.write_text(yaml.safe_dump(data))
+        load_config(p)
+
+
 def test_both_bodies_fly_to_their_own_landings(flown):
     staged, evs = flown
     assert staged.landed and [f.landed for f in staged.bodies] == [True, True]

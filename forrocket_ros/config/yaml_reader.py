@@ -327,7 +327,8 @@ def _yaml_separation(s, upper_mass):
         raise s.error('time', None, 'trigger time needs time [s after ignition]')
     sep = Separation(trigger, time, s.number('delay', 0.0, minimum=0.0, maximum=600.0,
                                              unit='s'),
-                     upper_mass, s.boolean('allow_before_burnout', False))
+                     upper_mass, s.boolean('allow_before_burnout', False),
+                     s.number('delta_v', 0.0, minimum=0.0, maximum=100.0, unit='m/s'))
     s.finish()
     return sep
 

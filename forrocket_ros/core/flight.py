@@ -57,7 +57,7 @@ import math
 
 from forrocket_ros.constants import OMEGA_E
 from forrocket_ros.core import iip
-from forrocket_ros.core.dynamics import FREE_W, Mode, VehicleModel
+from forrocket_ros.core.dynamics import FREE_V, FREE_W, Mode, VehicleModel
 from forrocket_ros.core.frames import (dcm_ecef_eci, dcm_to_quat, ecef_to_llh, mat_mul,
                                        mat_vec, transpose)
 from forrocket_ros.core.integrator import DormandPrince45, find_events
@@ -608,6 +608,12 @@ class Flight:
             if cause == 'time' and self.sequence.separation.trigger == 'burnout':
                 cause = 'burnout'
             m = self.sequence.separation.upper_mass
+            dv = self.sequence.separation.delta_v
+            if dv:      # the impulse: this body's share backwards (staging gives the rest)
+                d = self.model.free_detail(t, y, mode)
+                k = dv * m / d.mass                 # [m/s] (d.mass: the stack's, before)
+                for i, x_i in zip(range(FREE_V.start, FREE_V.stop), d.c_bi[0]):
+                    y[i] -= k * x_i
             new.m_drop = mode.m_drop + m
             new.done = mode.done | {'separation'}
             ev = Event('separation', t, height, cause, m)

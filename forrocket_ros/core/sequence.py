@@ -42,6 +42,9 @@ class Separation:
     delay: float                 # after this body's burnout [s] (trigger 'burnout')
     upper_mass: float            # mass leaving with the upper stages [kg]
     before_burnout: bool         # a command before this body's burnout is accepted
+    # separation impulse: the bodies' relative speed along the stack's body x axis just after
+    # it [m/s] (springs, a piston); shared so the momentum is conserved; 0 = none
+    delta_v: float = 0.0
 
 
 @dataclass(frozen=True)

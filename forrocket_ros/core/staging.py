@@ -10,7 +10,10 @@ The stepping API of a multi-stage vehicle: the stack, then every body to its own
   under its own canopies) with its own tables;
 - at each separation the next stage is spawned as a new body from the state of the body it
   leaves at that instant exactly (position, velocity, attitude, body rates; no impulse), in
-  free flight (no rail), having passed apogee if that body had; its engine ignites by its
+  free flight (no rail), having passed apogee if that body had (with ``separation.delta_v``
+  the bodies part at that relative speed along the stack's body x axis, the momentum
+  conserved: the lower body is slowed by ``delta_v m_upper / m_stack``, the upper one moves
+  ``delta_v`` ahead of it); its engine ignites by its
   ``Ignition`` (time, separation + delay, or the ignite() command);
 - every body is a ``flight.Flight`` (its own events, apogee, IIP, landing); the flight is
   over when every body has landed or reached the end-time cap.
@@ -20,6 +23,7 @@ Times are simulation times [s]. Body names are the stage names (``config.stages[
 """
 import dataclasses
 
+from forrocket_ros.core.dynamics import FREE_V
 from forrocket_ros.core.flight import Flight
 from forrocket_ros.errors import CommandError
 
@@ -105,6 +109,10 @@ class StagedFlight:
         """Start the next stage from the state of the body it leaves, now."""
         stack = self.bodies[-1]
         t0, y, apogee = stack.free_state()
+        sep = stack.sequence.separation
+        if sep is not None and sep.delta_v:     # the upper body: delta_v ahead of the lower
+            for i, x_i in zip(range(FREE_V.start, FREE_V.stop), stack.detail().c_bi[0]):
+                y[i] += sep.delta_v * x_i
         k = len(self.bodies)
         st = self.stages[k]
         ign = st.sequence.ignition
