@@ -100,7 +100,6 @@ def test_upper_stage_starts_from_the_stack_state_exactly():
     assert p_after == pytest.approx(p_before, rel=1e-15, abs=1e-12)
 
 
-
 def test_a_separation_impulse_conserves_momentum_and_parts_the_bodies(tmp_path):
     # separation.delta_v 2.5 m/s: the bodies part at that speed along the stack's nose axis;
     # oracle: momentum before = after (to rounding) and the relative velocity is exactly
