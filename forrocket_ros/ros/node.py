@@ -426,7 +426,8 @@ class SimNode(Node):
     def _faults_status(self):
         """Return the 'sim: faults' DiagnosticStatus (call with the lock held)."""
         runner = self._sim.faults
-        evs = [e.name for e in self._sim.flight.events if e.name.startswith('fault')]
+        evs = [e.name for _, f in self._sim.bodies for e in f.events
+               if e.name.startswith('fault')]
         active = sorted(runner.active)
         values = [('active', ', '.join(active) or 'none'),
                   ('injected', evs.count('fault')), ('cleared', evs.count('fault_cleared')),
