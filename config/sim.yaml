@@ -42,4 +42,10 @@
     mavlink_parachute_threshold: 0.5
     mavlink_launch_channel: -1
     mavlink_launch_threshold: 0.5
+    # stage channels (multi-stage rockets; docs/MAVLINK.md "Stages"), -1 = off
+    mavlink_separation_channel: -1    # rising edge: separate the next stage
+    mavlink_ignite_channel: -1        # rising edge: ignite the upper stage (the top body)
+    mavlink_jettison_channel: -1      # rising edge: jettison the avionics body's next mass
+    mavlink_despin_channel: -1        # rising edge: despin the body carrying the avionics
+    mavlink_stage_threshold: 0.5      # control value above which a stage channel acts
     mavlink_reconnect_interval: 0.5   # [s] tcp client / serial reopen

@@ -10,6 +10,12 @@ Examples::
 
 Exit status: 0 after landing / the duration, 1 when the lockstep policy aborted, 2 for a bad
 argument or configuration (one line naming the value, no traceback).
+
+A multi-stage rocket file flies as in the ROS node: HIL_SENSOR / HIL_GPS carry the sensors of
+the body with the avionics stage, the stage commands come by DO_SET_ACTUATOR or the stage
+channels (docs/MAVLINK.md, "Stages"), and the ``--json`` summary lists every body's events
+(``body`` = its stage name, '' for a single stage) and ``carrier``, the stage name of the
+body carrying the avionics at the end.
 """
 import argparse
 import json
@@ -122,8 +128,11 @@ def main(argv=None):
     wait = args.wait_for_peer
     if wait is None:
         wait = bridge.link.endpoint.kind in ('tcpin', 'tcp', 'udpin')
+    stages = (f', stages {list(sim.stage_names)} (avionics on the {sim.carrier_name})'
+              if sim.stage_names else '')
     log.info(f'{config.name}: MAVLink on {args.url}, speed '
-             f'{"max" if args.speed == 0 else args.speed}, canopies {list(sim.canopies)}')
+             f'{"max" if args.speed == 0 else args.speed}, canopies {list(sim.canopies)}'
+             + stages)
     events = []
     reason = 'stopped'
     try:
@@ -133,8 +142,9 @@ def main(argv=None):
         if not stopping:
             reason = bridge.run(duration=args.duration, real_time_factor=args.speed,
                                 linger=args.linger, stop=lambda: bool(stopping))
-        events = [{'name': e.name, 't': e.t, 'height': e.height, 'detail': e.detail}
-                  for e in sim.flight.events]
+        events = sorted(({'body': body, 'name': e.name, 't': e.t, 'height': e.height,
+                          'detail': e.detail} for body, f in sim.bodies for e in f.events),
+                        key=lambda e: e['t'])
     finally:
         counters = bridge.counters_snapshot()
         bridge.close()
@@ -142,7 +152,7 @@ def main(argv=None):
              + ', '.join(f'{k}={v}' for k, v in counters.items() if v))
     if args.json:
         print(json.dumps({'reason': reason, 't': sim.t, 'phase': sim.phase, 'events': events,
-                          'counters': counters}))
+                          'carrier': sim.carrier_name, 'counters': counters}))
     return 1 if reason == 'aborted' else 0
 
 

@@ -14,10 +14,15 @@ in MAVLink 2 (common dialect): HIL_SENSOR at ``sensor_rate`` (the mean of the IM
 each interval; barometer and magnetometer samples ride on the next one with their
 ``fields_updated`` bits), HIL_GPS for every GNSS sample, HIL_STATE_QUATERNION (truth) at
 ``state_rate``, SYSTEM_TIME every simulated second, HEARTBEAT every wall second, STATUSTEXT
-for flight events. It receives COMMAND_LONG (DO_PARACHUTE, COMPONENT_ARM_DISARM,
-MISSION_START, SET_MESSAGE_INTERVAL for HIL_STATE_QUATERNION; anything else is answered
-UNSUPPORTED) and HIL_ACTUATOR_CONTROLS (throttle, parachute, launch channels; lockstep
-answers).
+for flight events (with the body's stage name on a multi-stage vehicle). It receives
+COMMAND_LONG (DO_PARACHUTE, COMPONENT_ARM_DISARM, MISSION_START, DO_SET_ACTUATOR for the
+stage commands, SET_MESSAGE_INTERVAL for HIL_STATE_QUATERNION; anything else is answered
+UNSUPPORTED) and HIL_ACTUATOR_CONTROLS (throttle, parachute, launch and stage channels;
+lockstep answers).
+
+Multi-stage vehicles: the sensors sent are those of ``sim.flight``, the body carrying the
+avionics (it changes at a separation), and the commands act on it; see CommandHandler and
+docs/MAVLINK.md, "Stages".
 
 Lockstep (PX4 style): the simulation runs freely until the first HIL_ACTUATOR_CONTROLS (with
 the lockstep flag when ``lockstep`` is 'auto'); from then on every HIL_SENSOR must be answered
@@ -56,6 +61,7 @@ MAV_CMD_DO_PARACHUTE = mavlink.MAV_CMD_DO_PARACHUTE                  # 208
 MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM  # 400
 MAV_CMD_MISSION_START = mavlink.MAV_CMD_MISSION_START                # 300
 MAV_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL  # 511
+MAV_CMD_DO_SET_ACTUATOR = mavlink.MAV_CMD_DO_SET_ACTUATOR            # 187
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
@@ -71,9 +77,20 @@ BRIDGE_COUNTERS = (
     'commands_not_for_us', 'deploys', 'launches', 'throttle_set', 'throttle_refused',
     'peer_heartbeats', 'ignored_messages', 'handler_errors', 'clipped_fields',
     'imu_samples_averaged', 'lockstep_adaptations', 'gps_velocity_out_of_range',
-    'message_interval_set',
+    'message_interval_set', 'stage_actions', 'stage_refused',
 )
 MAX_ANSWER_EVERY = 16        # 'adapt' learns at most one answer per this many HIL_SENSORs
+
+# DO_SET_ACTUATOR (187), actuator set 0 (param7 0): actuators 1..4 request these actions on
+# the body carrying the avionics, in this order; actuators 5, 6 are reserved. A value above
+# STAGE_REQUEST requests the action; NaN or a value <= STAGE_REQUEST does nothing.
+STAGE_ACTIONS = ('separate', 'ignite', 'jettison', 'despin')
+STAGE_REQUEST = 0.5
+# the HIL_ACTUATOR_CONTROLS channel setting of each stage action (threshold stage_threshold)
+STAGE_CHANNELS = (('separate', 'separation_channel'), ('ignite', 'ignite_channel'),
+                  ('jettison', 'jettison_channel'), ('despin', 'despin_channel'))
+CHANNELS = ('throttle_channel', 'parachute_channel', 'launch_channel') + tuple(
+    name for _, name in STAGE_CHANNELS)
 
 
 def _choice(name, value, choices, source, key):
@@ -101,7 +118,10 @@ class BridgeParams:
     ``throttle_mapping`` ['unipolar' 0..1 or 'bipolar' -1..1], ``parachute_channel`` [-1]
     released above ``parachute_threshold`` [0.5], ``launch_channel`` [-1] above
     ``launch_threshold`` [0.5] (both need the autopilot armed, MAV_MODE_FLAG_SAFETY_ARMED).
-    ``reconnect_interval`` [0.5 s] for tcp client / serial reopen.
+    Stage channels (multi-stage vehicles, same rules, one threshold ``stage_threshold``
+    [0.5]): ``separation_channel``, ``ignite_channel`` (the top body), ``jettison_channel``
+    (the carrying body's next mass), ``despin_channel`` [-1 each]. A channel serves one
+    setting only. ``reconnect_interval`` [0.5 s] for tcp client / serial reopen.
     """
 
     lockstep: str = 'auto'
@@ -120,6 +140,11 @@ class BridgeParams:
     parachute_threshold: float = 0.5
     launch_channel: int = -1
     launch_threshold: float = 0.5
+    separation_channel: int = -1
+    ignite_channel: int = -1
+    jettison_channel: int = -1
+    despin_channel: int = -1
+    stage_threshold: float = 0.5
     reconnect_interval: float = 0.5
 
     @classmethod
@@ -187,11 +212,18 @@ class BridgeParams:
         for name in ('system_id', 'component_id'):
             if not 1 <= getattr(self, name) <= 255:
                 raise ConfigError(source, prefix + name, getattr(self, name), 'must be 1..255')
-        for name in ('throttle_channel', 'parachute_channel', 'launch_channel'):
-            if not -1 <= getattr(self, name) <= 15:
-                raise ConfigError(source, prefix + name, getattr(self, name),
+        used = {}
+        for name in CHANNELS:
+            channel = getattr(self, name)
+            if not -1 <= channel <= 15:
+                raise ConfigError(source, prefix + name, channel,
                                   'must be -1 (off) or a channel 0..15')
-        for name in ('parachute_threshold', 'launch_threshold'):
+            if channel >= 0 and channel in used:
+                raise ConfigError(source, prefix + name, channel,
+                                  f'channel {channel} is already the {prefix}{used[channel]} '
+                                  '(one setting per channel)')
+            used.setdefault(channel, name)
+        for name in ('parachute_threshold', 'launch_threshold', 'stage_threshold'):
             if not -1.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(source, prefix + name, getattr(self, name),
                                   'must be in -1..1 (control value)')
@@ -219,6 +251,15 @@ PARAMETER_DOCS = {
     'parachute_threshold': 'control value above which the parachute channel releases',
     'launch_channel': 'HIL_ACTUATOR_CONTROLS channel that ignites the motor, -1 = off',
     'launch_threshold': 'control value above which the launch channel ignites',
+    'separation_channel': 'HIL_ACTUATOR_CONTROLS channel separating the next stage, -1 = off',
+    'ignite_channel': 'HIL_ACTUATOR_CONTROLS channel igniting the upper stage (the top '
+                      'body) in the air, -1 = off',
+    'jettison_channel': 'HIL_ACTUATOR_CONTROLS channel jettisoning the next mass of the body '
+                        'carrying the avionics, -1 = off',
+    'despin_channel': 'HIL_ACTUATOR_CONTROLS channel despinning the body carrying the '
+                      'avionics, -1 = off',
+    'stage_threshold': 'control value above which a stage channel (separation, ignite, '
+                       'jettison, despin) acts',
     'reconnect_interval': 'retry interval of a tcp client or a vanished serial port [s]',
 }
 
@@ -237,10 +278,14 @@ def command_params_problem(cmd):
     Return why the parameters ``cmd`` (an ``encode.Command``) uses are unacceptable, or ''.
 
     DO_PARACHUTE: param1 one of 0, 1, 2; for a release, param2 an integer 0..255 (the canopy
-    selector). COMPONENT_ARM_DISARM: param1 0 or 1. Unused parameters are not checked (NaN
-    means "unused" in MAVLink). Values are shown cut (``errors.shown``).
+    selector). COMPONENT_ARM_DISARM: param1 0 or 1. DO_SET_ACTUATOR: param7 (the actuator
+    set) 0; every actuator value NaN or in -1..1; actuators 5, 6 (reserved) not requested;
+    at least one of actuators 1..4 requested (> ``STAGE_REQUEST``). Unused parameters are
+    not checked (NaN means "unused" in MAVLink). Values are shown cut (``errors.shown``).
     """
     p = cmd.params
+    if cmd.command == MAV_CMD_DO_SET_ACTUATOR:
+        return _set_actuator_problem(cmd)
     if cmd.command == MAV_CMD_DO_PARACHUTE:
         if not _integral_in(p[0], 0, 2):
             return f'param1 (action) = {shown(p[0])}: expected 0 (disable), 1 (enable) or 2 ' \
@@ -251,6 +296,45 @@ def command_params_problem(cmd):
         if not _integral_in(p[0], 0, 1):
             return f'param1 (arm) = {shown(p[0])}: expected 1 (arm) or 0 (disarm)'
     return ''
+
+
+def _set_actuator_problem(cmd):
+    """Return why a DO_SET_ACTUATOR is refused before anything is done, or '' (see above)."""
+    values, index = encode.set_actuator_values(cmd)
+    if index != 0.0:
+        return f'param7 (actuator set) = {shown(index)}: only set 0 is mapped (actuators ' \
+               '1..4 = separate, ignite, jettison, despin)'
+    for k, v in enumerate(values, 1):
+        if v == v and not -1.0 <= v <= 1.0:
+            return f'param{k} (actuator {k}) = {shown(v)}: expected -1..1, or NaN (no change)'
+    for k in (5, 6):
+        if values[k - 1] > STAGE_REQUEST:
+            return f'param{k} (actuator {k}) = {shown(values[k - 1])}: reserved (actuators ' \
+                   '5, 6 of set 0 do nothing; NaN or <= 0.5)'
+    if not any(v > STAGE_REQUEST for v in values[:4]):
+        shown_values = ', '.join(shown(v) for v in values[:4])
+        return f'param1..param4 (actuators 1..4) = {shown_values}: nothing requested (a value ' \
+               '> 0.5 requests 1 separate, 2 ignite, 3 jettison, 4 despin)'
+    return ''
+
+
+def statustext_of(event):
+    """
+    Return ``(severity, text)`` of the STATUSTEXT for flight event ``event``.
+
+    ``text``: ``[body] name [detail] t=<flight time>s h=<height>m`` (body: the stage name on
+    a multi-stage vehicle, e.g. ``booster separation burnout t=6.30s h=1341m``), ASCII, cut
+    to the 50 bytes of the field. Severity WARNING for refusals (``*_rejected``), else INFO.
+    """
+    words = [getattr(event, 'body', ''), event.name, event.detail]
+    try:
+        words += [f't={event.t:.2f}s', f'h={event.height:.0f}m']
+    except (TypeError, ValueError):     # (never let a strange value stop the stream)
+        words += [f't={event.t}s', f'h={event.height}m']
+    text = ' '.join(str(w) for w in words if w)
+    severity = mavlink.MAV_SEVERITY_WARNING if str(event.name).endswith('_rejected') \
+        else mavlink.MAV_SEVERITY_INFO
+    return severity, text.encode('ascii', 'replace')[:50]
 
 
 def warn_throttled(log, text, period=1.0):
@@ -273,8 +357,23 @@ class CommandHandler:
     ignition, 0 disarms (other values DENIED). MISSION_START (300): ignites the motor now;
     DENIED unless armed; FAILED when the flight refuses (not on the pad). A retransmission
     (``confirmation`` > 0) of a command already handled returns the same result again and
-    does nothing. INJECT_FAILURE (420): see ``mavlink/failure.py``. Anything else:
+    does nothing. INJECT_FAILURE (420): see ``mavlink/failure.py``.
+
+    DO_SET_ACTUATOR (187), set 0 (param7 0): actuator 1 (param1) separates the next stage,
+    2 ignites the top body's engine (the stage separated last), 3 jettisons the carrying
+    body's next mass not yet jettisoned (configuration order), 4 despins the carrying body;
+    a value > 0.5 requests the action, NaN or <= 0.5 does nothing. DENIED (nothing done) for
+    another set, a value outside -1..1, actuator 5 or 6 requested, or nothing requested;
+    else the requested actions run in the order 1..4: ACCEPTED when all were carried out,
+    FAILED at the first one the flight refuses (the ones before it stay done; the refusal is
+    logged and recorded as a ``command_rejected`` event with the reason). The stage channels
+    of HIL_ACTUATOR_CONTROLS call :meth:`stage_action` the same way. Anything else:
     UNSUPPORTED.
+
+    Deployments are tracked per body (``Event.body``): DO_PARACHUTE and the parachute
+    channel release the canopies of the body carrying the avionics (``sim.canopies``), and
+    only that body's deployments count as out (another body may have a canopy of the same
+    name).
     """
 
     def __init__(self, sim, params, log, counters, set_interval=None):
@@ -282,17 +381,24 @@ class CommandHandler:
         self._set_interval = set_interval   # (message id, interval [us]) -> MAV_RESULT
         self.parachute_enabled = bool(params.parachute_enabled)
         self.ignition_armed = False
-        self.deployed = []          # canopy names out, in order (from events and commands)
+        self._deployed = {}         # body name -> its canopy names out, in order
         self._log = log
         self._c = counters
         self._results = {}          # Command.key() -> result of the last execution
 
+    @property
+    def deployed(self):
+        """Return the canopy names out of the body carrying the avionics, in order."""
+        return self._deployed.setdefault(getattr(self.sim, 'carrier_name', ''), [])
+
     def note_event(self, event):
-        """Track deployments the flight made by itself (Event 'deploy', detail = canopy)."""
-        if event.name == 'deploy' and event.detail and event.detail not in self.deployed:
-            self.deployed.append(event.detail)
+        """Track deployments the flight made (Event 'deploy', detail = canopy), per body."""
+        if event.name == 'deploy' and event.detail:
+            out = self._deployed.setdefault(getattr(event, 'body', ''), [])
+            if event.detail not in out:
+                out.append(event.detail)
         elif event.name == 'reset':
-            self.deployed = []
+            self._deployed = {}
             self.ignition_armed = False
             self._results = {}
 
@@ -313,6 +419,8 @@ class CommandHandler:
             result = self._arm(cmd)
         elif cmd.command == MAV_CMD_MISSION_START:
             result = self._launch('MISSION_START')
+        elif cmd.command == MAV_CMD_DO_SET_ACTUATOR:
+            result = self._set_actuator(cmd)
         elif cmd.command == MAV_CMD_INJECT_FAILURE:     # mavlink/failure.py
             result = inject_failure(self.sim, cmd.params, self._log)
         elif cmd.command == MAV_CMD_SET_MESSAGE_INTERVAL and self._set_interval is not None:
@@ -366,6 +474,68 @@ class CommandHandler:
         self._log.info(f'MAVLink: {why}: parachute {name!r} released')
         return ACCEPTED
 
+    def _set_actuator(self, cmd):
+        """DO_SET_ACTUATOR with checked parameters: the requested actions in order 1..4."""
+        values, _ = encode.set_actuator_values(cmd)
+        for action, value in zip(STAGE_ACTIONS, values):
+            if value > STAGE_REQUEST:
+                result = self.stage_action(action, 'DO_SET_ACTUATOR')
+                if result != ACCEPTED:
+                    return result
+        return ACCEPTED
+
+    def stage_action(self, action, why):
+        """
+        Carry out stage action ``action`` (one of ``STAGE_ACTIONS``) now; return MAV_RESULT.
+
+        'separate': the next stage; 'ignite': the top body's engine; 'jettison': the carrying
+        body's next mass not yet jettisoned (configuration order); 'despin': the carrying
+        body. ACCEPTED when done; FAILED when the flight refuses: the reason is logged and
+        noted as a ``command_rejected`` event (``MAVLink <why> <action>: <reason>``) on the
+        carrying body, so it reaches the events output and STATUSTEXT.
+        """
+        sim = self.sim
+        what = action
+        try:
+            if action == 'separate':
+                sim.separate()
+            elif action == 'ignite':
+                sim.ignite()
+            elif action == 'jettison':
+                name = self._next_jettison()
+                what = f'jettison {name!r}'
+                sim.jettison(name)
+            elif action == 'despin':
+                sim.despin()
+            else:
+                raise ValueError(f'stage action {action!r}: expected one of '
+                                 f'{", ".join(STAGE_ACTIONS)}')
+        except CommandError as err:
+            self._c['stage_refused'] += 1
+            self._log.warning(f'MAVLink: {why} {what} refused: {err.reason}')
+            sim.note('command_rejected', f'MAVLink {why} {action}: {err.reason}')
+            return FAILED
+        self._c['stage_actions'] += 1
+        body = getattr(sim, 'carrier_name', '')
+        self._log.info(f'MAVLink: {why}: {what}' + (f' (avionics on the {body})' if body
+                                                    else ''))
+        return ACCEPTED
+
+    def _next_jettison(self):
+        """Return the carrying body's first mass not jettisoned yet (CommandError if none)."""
+        flight = self.sim.flight
+        sequence = getattr(flight, 'sequence', None)
+        masses = [j.name for j in sequence.jettisons] if sequence is not None else []
+        gone = {e.detail for e in flight.events if e.name == 'jettison'}
+        left = [name for name in masses if name not in gone]
+        if left:
+            return left[0]
+        body = getattr(self.sim, 'carrier_name', '') or 'the vehicle'
+        if not masses:
+            raise CommandError('jettison', None, f'{body} has no mass to jettison')
+        raise CommandError('jettison', None, f'every mass of {body} is jettisoned already '
+                           f'({", ".join(masses)})')
+
     def _arm(self, cmd):
         v = cmd.params[0]
         if v == 1.0:
@@ -400,7 +570,8 @@ class MavlinkBridge:
 
     ``url``: pymavlink connection string (``link.parse_url``); ``sim``: a
     ``simulation.Simulation`` (duck-typed: next_time, advance_to, truth, t, phase, canopies,
-    deploy, launch, set_throttle, throttleable); ``params``: ``BridgeParams``; ``log``: an
+    deploy, launch, set_throttle, throttleable; for the stage commands flight, carrier_name,
+    separate, ignite, jettison, despin, note); ``params``: ``BridgeParams``; ``log``: an
     object with ``info``/``warning`` (a logging.Logger or an rclpy logger); ``clock``:
     monotonic wall seconds (injected for tests). Not thread-safe: call from one thread.
     """
@@ -732,10 +903,7 @@ class MavlinkBridge:
         self.commands.note_event(event)
         if event.name == 'reset':
             self._awaiting = None
-        words = [event.name, event.detail, f't={event.t:.2f}s', f'h={event.height:.0f}m']
-        text = ' '.join(w for w in words if w)
-        self._send(mavlink.MAVLink_statustext_message(
-            mavlink.MAV_SEVERITY_INFO, text.encode('ascii', 'replace')[:50]))
+        self._send(mavlink.MAVLink_statustext_message(*statustext_of(event)))
 
     # ------------------------------------------------------------------ lockstep
     def _wait_answer(self, deadline):
@@ -902,3 +1070,7 @@ class MavlinkBridge:
         v = encode.channel_value(act, p.launch_channel)
         if v is not None and self._edge('launch', v, p.launch_threshold) and act.armed:
             self.commands.launch('actuator channel')
+        for action, name in STAGE_CHANNELS:
+            v = encode.channel_value(act, getattr(p, name))
+            if v is not None and self._edge(action, v, p.stage_threshold) and act.armed:
+                self.commands.stage_action(action, name)

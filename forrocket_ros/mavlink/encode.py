@@ -347,8 +347,14 @@ class Command:
     kind: str = 'long'             # 'long' or 'int'
 
     def key(self):
-        """Identity of the command for duplicate detection: (command, params)."""
-        return (self.command, self.params)
+        """
+        Identity of the command for duplicate detection: (command, params).
+
+        NaN parameters (MAVLink's "unused" / "no change") are keyed as None: two decoded NaN
+        floats are neither equal nor hash alike, so a retransmission with a NaN parameter
+        would otherwise never match the command it repeats.
+        """
+        return (self.command, tuple(None if p != p else p for p in self.params))
 
 
 def decode_command_long(msg) -> Command:
@@ -376,6 +382,28 @@ def decode_command_int(msg) -> Command:
         target_system=int(msg.target_system), target_component=int(msg.target_component),
         source_system=int(msg.get_srcSystem()), source_component=int(msg.get_srcComponent()),
         kind='int')
+
+
+INT32_MAX = 2 ** 31 - 1
+SET_ACTUATOR_INT_SCALE = 1.0e7   # COMMAND_INT DO_SET_ACTUATOR: x, y = value * 1e7
+
+
+def set_actuator_values(cmd: Command):
+    """
+    MAV_CMD_DO_SET_ACTUATOR (187): return ``(values, index)`` of ``cmd`` (a ``Command``).
+
+    ``values``: actuators 1..6 of the set, each scaled -1..1 or NaN (no change), as the
+    common dialect defines them: in COMMAND_LONG param1..param6 as they are; in COMMAND_INT
+    param1..param4 as they are and actuators 5, 6 from ``x``, ``y`` scaled by 1e7 (INT32_MAX
+    = no change). ``index``: param7, the actuator set (1 makes actuator 1 the 7th; a float,
+    unchecked here).
+    """
+    p = cmd.params
+    values = list(p[:6])
+    if cmd.kind == 'int':
+        values[4:6] = [math.nan if v == INT32_MAX else v / SET_ACTUATOR_INT_SCALE
+                       for v in p[4:6]]
+    return tuple(values), p[6]
 
 
 PARACHUTE_ACTIONS = {mavlink.PARACHUTE_DISABLE: 'disable', mavlink.PARACHUTE_ENABLE: 'enable',
