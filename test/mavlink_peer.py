@@ -32,6 +32,10 @@ can engage lockstep before its first HIL_SENSOR (no free-running start).
   STATUSTEXT (or ``--seconds``) and ``--linger`` seconds more.
 - ``abuse``: lockstep, then garbage, a truncated frame, a bad-CRC frame and an unknown message
   id; then it drops the TCP connection mid-lockstep, reconnects and goes on in lockstep.
+- ``script`` (the stage tests): lockstep; each HIL_SENSOR is answered with the controls of the
+  last ``--script`` step whose time [s] is <= its ``time_usec`` (JSON list of
+  ``[t, {"channel": value}, armed]``), so a channel changes exactly at a sample time; after
+  answering the first HIL_SENSOR at or past ``--until`` [s] it listens ``--linger`` s more.
 """
 import argparse
 import json
@@ -101,6 +105,7 @@ class Peer:
             o['acks'].append([msg.command, msg.result, msg.target_system])
         elif t == 'STATUSTEXT':
             o['statustext'].append(msg.text)
+            o.setdefault('severities', []).append(msg.severity)
         return msg
 
     def answer(self, time_usec, controls=None, armed=True):
@@ -330,10 +335,37 @@ def stay_silent(peer, seconds):
         [t0, time.monotonic(), [r[0] for r in peer.obs['sensor'][first:]]])
 
 
+def run_script(peer, args):
+    steps = sorted(json.loads(args.script), key=lambda s: s[0])
+    end = time.monotonic() + args.max_wall
+    n = 0
+    while time.monotonic() < end:
+        msg = peer.recv(1.0)
+        if msg is None or msg.get_type() != 'HIL_SENSOR':
+            continue
+        n += 1
+        controls = [0.0] * 16
+        armed = True
+        for t, values, step_armed in steps:
+            if t * 1e6 > msg.time_usec + 0.5:
+                break
+            controls = [0.0] * 16
+            for channel, value in values.items():
+                controls[int(channel)] = float(value)
+            armed = bool(step_armed)
+        peer.answer(msg.time_usec, controls, armed)
+        if msg.time_usec >= args.until * 1e6 - 0.5:
+            break
+    end = time.monotonic() + args.linger
+    while time.monotonic() < end:
+        peer.recv(0.05)
+    peer.obs['sensors_answered'] = n
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument('--url', required=True, help='mavutil URL, e.g. tcp:127.0.0.1:4560')
-    ap.add_argument('--mode', choices=('listen', 'lockstep', 'abuse', 'mute', 'hil'),
+    ap.add_argument('--mode', choices=('listen', 'lockstep', 'abuse', 'mute', 'hil', 'script'),
                     required=True)
     ap.add_argument('--seconds', type=float, default=3.0)
     ap.add_argument('--sensors', type=int, default=0)
@@ -351,6 +383,10 @@ def main(argv=None):
     ap.add_argument('--resume', type=int, default=0,
                     help='mute: after the silence answer the pending sample and RESUME more '
                          'HIL_SENSORs, then stay silent --seconds again')
+    ap.add_argument('--script', default='[]',
+                    help='script: JSON [[t, {channel: value}, armed], ...] of the answers')
+    ap.add_argument('--until', type=float, default=0.0,
+                    help='script: stop answering after the HIL_SENSOR at this time [s]')
     ap.add_argument('--hello', action='store_true', help='send a HEARTBEAT first (udp)')
     ap.add_argument('--prime', action='store_true',
                     help='send one HIL_ACTUATOR_CONTROLS at once (no free-running start)')
@@ -364,7 +400,7 @@ def main(argv=None):
         peer.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
                                      0, 0, 0)
     modes = {'listen': run_listen, 'lockstep': run_lockstep, 'abuse': run_abuse,
-             'mute': run_mute, 'hil': run_hil}
+             'mute': run_mute, 'hil': run_hil, 'script': run_script}
     modes[args.mode](peer, args)
     sys.stdout.write(RESULT_MARK + json.dumps(peer.obs) + '\n')
     sys.stdout.flush()
