@@ -22,6 +22,8 @@ import json
 import logging
 import math
 import socket
+import subprocess
+import sys
 import time
 
 from forrocket_ros.config.yaml_reader import config_from_mapping
@@ -31,7 +33,7 @@ from forrocket_ros.mavlink.bridge import BridgeParams, MavlinkBridge, ros_parame
 from forrocket_ros.simulation.loop import BodyTruth, Simulation
 from pymavlink.dialects.v20 import common as mavlink
 import pytest
-from test_mavlink_bridge import deadline, PeerProcess, rocket
+from test_mavlink_bridge import deadline, PeerProcess, REPO, rocket
 from test_mavlink_link import free_port
 from test_simulation_stages import two_stage
 
@@ -437,3 +439,29 @@ def test_stage_channel_settings_are_validated_and_declared():
     names = {name for name, _, _ in ros_parameters()}
     assert {'mavlink_separation_channel', 'mavlink_ignite_channel', 'mavlink_jettison_channel',
             'mavlink_despin_channel', 'mavlink_stage_threshold'} <= names
+
+
+# ------------------------------------------------------------------------------------- CLI
+def test_cli_flies_a_two_stage_rocket(tmp_path):
+    two_stage(tmp_path, name='two.yaml')           # (writes the fast-sensor copy)
+    port = free_port(socket.SOCK_DGRAM)
+    peer = PeerProcess(tmp_path, '--url', f'udpin:127.0.0.1:{port}', '--mode', 'listen',
+                       '--seconds', '15', '--sensors', '801')
+    peer.ready()
+    run = subprocess.run(
+        [sys.executable, '-m', 'forrocket_ros.cli.mavlink_bridge', '--url',
+         f'udpout:127.0.0.1:{port}', '--config', str(tmp_path / 'two.yaml'), '--speed', '0',
+         '--duration', '8.0', '--json', '--quiet', '--set', 'sensor_rate=0', '--set',
+         'separation_channel=6', '--set', 'state_rate=0'],
+        cwd=REPO, capture_output=True, text=True, timeout=120)
+    obs = peer.result()
+    assert run.returncode == 0, run.stderr[-2000:]
+    summary = json.loads(run.stdout.strip().splitlines()[-1])
+    assert summary['reason'] == 'duration' and summary['carrier'] == 'sustainer'
+    events = [(e['body'], e['name'], e['detail']) for e in summary['events']]
+    assert ('booster', 'separation', 'burnout') in events       # T+5.3 s + 1 s
+    names = [e[:2] for e in events]
+    assert names.index(('sustainer', 'ignition')) > names.index(('booster', 'separation'))
+    assert summary['counters']['hil_sensor_sent'] == 801        # 0 .. 8 s at 100 Hz
+    assert any(t.startswith('booster separation burnout t=6.30s')
+               for t in obs['statustext']), obs['statustext']
