@@ -425,7 +425,7 @@ class Simulation:
             stage = self.staged.names[-1]
             if len(self.staged.bodies) == 1:
                 raise CommandError('ignite', stage, 'no stage has separated yet (the stack '
-                                   'launches with ~/launch)')
+                                   'ignites with the launch command)')
         self.staged.ignite(stage)
 
     def jettison(self, name, stage=None):
