@@ -7,18 +7,24 @@ else the kit the CI lays out beside the repository, ``REPO.parent / 'shared' / '
 'px4-sitl' / 'px4-sitl.sh'`` (or beside the nearest ancestor that has one). ``find_px4()``
 returns None when neither exists (tests skip with that reason).
 
-PX4 uses fixed ports (it connects to the simulator on TCP 4560; its GCS link sends to UDP
-14550): one PX4 at a time. ``Px4.stop()`` (SIGINT, then SIGKILL of its process group) always
-runs on teardown.
+Ports: PX4 instance N (``px4 -i N``) connects to the simulator on TCP 4560 + N, its GCS link
+listens on UDP 18570 + N, and it locks ``/tmp/px4_lock-N`` (its shell commands find it by
+that number). The tests take a free instance (``free_instance()``: not 0, the one a developer's
+PX4 or another checkout's tests use by default), so PX4 runs on one host do not meet, and
+their ground station (``Gcs(instance=N)``) talks to that PX4's GCS port from a port of its own
+instead of listening on the shared 14550. ``Px4.stop()`` (SIGINT, then SIGKILL of its process
+group) always runs on teardown.
 
 Parameters: ``read_params(path)`` reads ``config/px4_rocket.params`` (``NAME VALUE  # why``
 lines); ``Px4(..., params=...)`` passes them as ``PX4_PARAM_<NAME>`` (PX4's start-up runs
 ``param set`` for each, after its own ``param set-default``s).
 """
+import fcntl
 import os
 from pathlib import Path
 import shutil
 import signal
+import socket
 import subprocess
 import threading
 import time
@@ -39,8 +45,46 @@ def _kit():
 
 KIT = _kit()
 PARAMS_FILE = REPO / 'config' / 'px4_rocket.params'
-SIM_PORT = 4560             # PX4 connects to the simulator here (TCP, instance 0)
-GCS_PORT = 14550            # PX4's GCS link sends here (UDP)
+SIM_PORT = 4560             # PX4 connects to the simulator here (TCP, + instance)
+GCS_PORT = 14550            # PX4's GCS link sends here (UDP) until a ground station speaks
+GCS_LOCAL_PORT = 18570      # PX4's GCS link listens here (UDP, + instance)
+LOCK_FILE = '/tmp/px4_lock-{}'   # PX4's own lock: a running PX4 instance N holds it
+
+
+def _port_free(kind, port):
+    with socket.socket(socket.AF_INET, kind) as s:
+        try:
+            s.bind(('127.0.0.1', port))
+        except OSError:
+            return False
+    return True
+
+
+def instance_free(n):
+    """Return True when PX4 instance ``n`` is not running here and its ports are free."""
+    try:
+        fd = os.open(LOCK_FILE.format(n), os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        return False
+    try:
+        fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)     # what PX4 takes (fcntl F_SETLK)
+        fcntl.lockf(fd, fcntl.LOCK_UN)
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+    return (_port_free(socket.SOCK_STREAM, SIM_PORT + n)
+            and _port_free(socket.SOCK_DGRAM, GCS_LOCAL_PORT + n))
+
+
+def free_instance(first=1, last=9):
+    """Return a PX4 instance number in first..last that nothing on this host uses."""
+    start = first + os.getpid() % (last - first + 1)      # runs side by side try apart
+    for k in range(last - first + 1):
+        n = first + (start - first + k) % (last - first + 1)
+        if instance_free(n):
+            return n
+    raise RuntimeError(f'no free PX4 instance in {first}..{last} (ports {SIM_PORT + first}..)')
 
 
 def read_params(path=PARAMS_FILE):
@@ -76,14 +120,16 @@ def skip_reason():
 
 
 class Px4:
-    """One PX4 SITL process (none_iris airframe, simulator on TCP 4560) in ``workdir``."""
+    """One PX4 SITL process (none_iris airframe, simulator on TCP 4560 + instance)."""
 
-    def __init__(self, workdir, params=None):
-        """Start PX4 in ``workdir`` (fresh: clean parameters) with ``params`` {NAME: VALUE}."""
+    def __init__(self, workdir, params=None, instance=0):
+        """Start PX4 ``instance`` in ``workdir`` (fresh: clean parameters) with ``params``."""
         found = find_px4()
         if found is None:
             raise RuntimeError(skip_reason())
         self.kind, path = found
+        self.instance = int(instance)
+        self.sim_port = SIM_PORT + self.instance
         self.workdir = Path(workdir)
         self.workdir.mkdir(parents=True, exist_ok=True)
         self.rootfs = self.workdir / 'rootfs'
@@ -94,7 +140,7 @@ class Px4:
         self.log_path = self.workdir / 'px4.log'
         self._log = open(self.log_path, 'w')
         if self.kind == 'kit':
-            cmd = [str(path), str(self.workdir)]
+            cmd = [str(path), str(self.workdir), '-i', str(self.instance)]
             self.bin_dir = self.workdir / 'px4' / 'bin'
             cwd = self.workdir
         else:
@@ -102,7 +148,7 @@ class Px4:
             etc = self.rootfs / 'etc'
             if not etc.exists():
                 etc.symlink_to(path.parent.parent / 'etc')
-            cmd = [str(path), '-d']
+            cmd = [str(path), '-d', '-i', str(self.instance)]
             self.bin_dir = path.parent
             cwd = self.rootfs
         self.proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdin=subprocess.DEVNULL,
@@ -120,7 +166,8 @@ class Px4:
 
     def shell(self, *args, timeout=10.0):
         """Run a PX4 shell command (``'commander', 'status'``) and return its output."""
-        result = subprocess.run([str(self.bin_dir / f'px4-{args[0]}'), *args[1:]],
+        result = subprocess.run([str(self.bin_dir / f'px4-{args[0]}'), '--instance',
+                                 str(self.instance), *args[1:]],
                                 cwd=self.rootfs, capture_output=True, text=True,
                                 timeout=timeout)
         return result.stdout + result.stderr
@@ -130,7 +177,14 @@ class Px4:
         return sorted((self.rootfs / 'log').glob('*/*.ulg'))
 
     def stop(self, timeout=10.0):
-        """SIGINT, then SIGKILL of the process group; idempotent."""
+        """
+        SIGINT, then SIGKILL of the process group; idempotent.
+
+        A PX4 still waiting for its simulator (its start-up script blocked, no log open)
+        ignores SIGINT: it is given 1 s, not ``timeout``.
+        """
+        if self.proc.poll() is None and 'Simulator connected' not in self.output():
+            timeout = min(timeout, 1.0)
         if self.proc.poll() is None:
             try:
                 self.proc.send_signal(signal.SIGINT)
@@ -148,16 +202,26 @@ class Px4:
 
 class Gcs:
     """
-    A MAVLink ground station on PX4's GCS link (UDP 14550), read by a background thread.
+    A MAVLink ground station on PX4's GCS link, read by a background thread.
 
     Records HEARTBEATs of PX4 (armed state), ALTITUDE (``time_usec`` [us], ``altitude_local``
     [m]), COMMAND_ACKs, STATUSTEXTs. Use ``request_altitude`` then read ``altitudes``.
+
+    ``instance=None``: listens on UDP 14550, where PX4 instance 0 sends (QGroundControl's
+    way). ``instance=N``: sends its HEARTBEAT (1 Hz, 20 Hz until PX4 answers) to PX4 N's GCS
+    port 18570 + N from a port of its own; PX4 takes the first sender on loopback as its
+    partner and answers there. Only messages of that PX4 (system id N + 1) are recorded.
     """
 
-    def __init__(self, port=GCS_PORT):
-        """Listen on 127.0.0.1:``port``; PX4 sends there and answers to our address."""
-        self.conn = mavutil.mavlink_connection(f'udpin:127.0.0.1:{port}', source_system=255,
-                                               source_component=190)
+    def __init__(self, port=GCS_PORT, instance=None):
+        """Start the ground station (see the class); PX4 answers to our address."""
+        if instance is None:
+            url, self.system = f'udpin:127.0.0.1:{port}', 1
+        else:
+            url, self.system = f'udpout:127.0.0.1:{GCS_LOCAL_PORT + instance}', instance + 1
+        self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190)
+        self._beats = instance is not None
+        self._send_lock = threading.Lock()
         self.lock = threading.Lock()
         self.altitudes = []        # (wall time, time_usec, altitude_local)
         self.acks = []             # (wall time, command, result)
@@ -168,6 +232,16 @@ class Gcs:
         self._stop = False
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
+        if self._beats:
+            self._beat_thread = threading.Thread(target=self._beat, daemon=True)
+            self._beat_thread.start()
+
+    def _beat(self):
+        while not self._stop:
+            with self._send_lock:
+                self.conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
+                                             mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            time.sleep(1.0 if self.heartbeats else 0.05)
 
     def _run(self):
         while not self._stop:
@@ -175,7 +249,7 @@ class Gcs:
                 m = self.conn.recv_match(blocking=True, timeout=0.2)
             except OSError:
                 continue
-            if m is None or m.get_srcSystem() != 1:
+            if m is None or m.get_srcSystem() != self.system:
                 continue
             t = m.get_type()
             now = time.monotonic()
@@ -195,7 +269,8 @@ class Gcs:
     def command(self, command, *params):
         """Send COMMAND_LONG ``command`` to PX4 (system 1, component 1)."""
         p = list(params) + [0.0] * (7 - len(params))
-        self.conn.mav.command_long_send(1, 1, command, 0, *p)
+        with self._send_lock:
+            self.conn.mav.command_long_send(self.system, 1, command, 0, *p)
 
     def request_altitude(self, rate=20.0):
         """Ask PX4 for ALTITUDE (141) at ``rate`` [Hz] (MAV_CMD_SET_MESSAGE_INTERVAL)."""
@@ -221,4 +296,6 @@ class Gcs:
         """Stop the reader and close the socket."""
         self._stop = True
         self._thread.join(timeout=2.0)
+        if self._beats:
+            self._beat_thread.join(timeout=2.0)
         self.conn.close()

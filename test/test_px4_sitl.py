@@ -5,8 +5,9 @@ The installed node (``mavlink_url``) and the standalone ``mavlink_bridge``, at t
 defaults, with ``config/px4_rocket.params``.
 
 PX4 (``test/px4_sitl.py``: a system install, else the kit beside the repository; skipped with
-the reason when neither exists) connects to the simulator on TCP 4560 as it does to Gazebo.
-A ground station on PX4's GCS link (pymavlink, UDP 14550 on loopback) asks for ALTITUDE,
+the reason when neither exists) connects to the simulator on TCP 4560 + its instance number as
+it does to Gazebo (a free instance, so that other PX4 runs on the host do not meet this one).
+A ground station on PX4's GCS link (pymavlink, UDP on loopback) asks for ALTITUDE,
 arms PX4 on the pad (arming needs PX4's preflight checks to pass), launches the rocket with
 MAV_CMD_DO_SET_ACTUATOR (Offboard Actuator Set 1 -> HIL_ACTUATOR_CONTROLS controls[4], the
 bridge's ``launch_channel``) and, when PX4's own altitude estimate has dropped 10 m below
@@ -34,9 +35,11 @@ pyulog) and against ALTITUDE over the GCS link:
 - the launch and the drogue came from PX4's outputs (the bridge's counters / the node's
   log and ``events`` topic), the drogue within 4 s after the true apogee.
 
-Wall time: one flight is 15 s on the pad and a 40 s flight of PX4's clock: 70-110 s of wall
-time on a loaded 2-core machine (timeout 420 s each). One PX4 at a time (fixed ports): the
-tests of this module run one after the other and always stop PX4.
+Wall time: one flight is 15 s on the pad and a 40 s flight of PX4's clock: 40-110 s of wall
+time on a loaded 2-core machine (timeout 420 s each). (A lower test rocket, 296 m instead of
+605 m, saved some 10 s a flight but doubled the nose-direction error near apogee, 3.3-3.9 deg
+against the 5 deg bound: the slow rocket pitches over faster there.) Each test takes a free
+PX4 instance (its own ports and lock) and always stops PX4.
 """
 import json
 import math
@@ -65,6 +68,11 @@ MAX_WALL = 360.0            # [s] for one flight
 # [s of PX4's clock] on the pad before the launch (PX4 is ready after about 3 s; its heading
 # needs some 10 s more to settle)
 LAUNCH_AFTER = 15.0
+# sensor noise seed of both flights: its accelerometer turn-on biases (-0.06, 0.04, -0.02 m/s^2)
+# are well inside PX4's arming check (High Accelerometer Bias: an EKF bias estimate beyond 0.75
+# EKF2_ABL_LIM = 0.3 m/s^2 plus 3 sigma); seed 3's -0.33 m/s^2 made arming a race against the
+# EKF's bias variance (denied for good once it had shrunk: the flight never started)
+SEED = 6
 EVENTS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -232,16 +240,22 @@ def check_commands(seen, ev):
 
 
 @pytest.fixture
-def px4(tmp_path):
+def instance():
+    """Return a PX4 instance number nothing else on this host uses (ports 4560 + N, ...)."""
+    return px4_sitl.free_instance()
+
+
+@pytest.fixture
+def px4(tmp_path, instance):
     """PX4 SITL with config/px4_rocket.params in a fresh work folder; always stopped."""
-    p = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params())
+    p = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params(), instance=instance)
     yield p
     p.stop()
 
 
 @pytest.fixture
-def gcs():
-    g = px4_sitl.Gcs()
+def gcs(instance):
+    g = px4_sitl.Gcs(instance=instance)
     yield g
     g.close()
 
@@ -257,19 +271,24 @@ def wait_connected(px4, timeout=30.0):
 
 @pytest.mark.timeout(420)
 def test_px4_flies_the_rocket_through_the_standalone_bridge(sim_install, ros_env, tmp_path,
-                                                            gcs):
+                                                            instance, gcs):
     out = tmp_path / 'bridge.json'
     err = tmp_path / 'bridge.err'
     bridge = subprocess.Popen(
-        [str(executable(sim_install, 'mavlink_bridge')), '--url', 'tcpin:127.0.0.1:4560',
-         '--speed', '0', '--config', str(ROCKET), '--ignition', 'pad', '--seed', '3',
+        [str(executable(sim_install, 'mavlink_bridge')), '--url',
+         f'tcpin:127.0.0.1:{px4_sitl.SIM_PORT + instance}',
+         '--speed', '0', '--config', str(ROCKET), '--ignition', 'pad', '--seed', str(SEED),
          '--linger', '3', '--json', '--set', f'launch_channel={LAUNCH_CHANNEL}',
          '--set', f'parachute_channel={PARACHUTE_CHANNEL}'],
         env=ros_env, stdout=open(out, 'w'), stderr=open(err, 'w'))
     px4 = None
     try:
-        time.sleep(1.0)                       # the simulator listens before PX4 connects
-        px4 = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params())
+        # the simulator listens before PX4 connects
+        end = time.monotonic() + 30.0
+        while 'waiting for a peer' not in err.read_text() and bridge.poll() is None and \
+                time.monotonic() < end:
+            time.sleep(0.05)
+        px4 = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params(), instance=instance)
         assert wait_connected(px4), px4.output()
         seen = fly(gcs, px4, landed=lambda: bridge.poll() is not None)
         rc = bridge.wait(timeout=30.0)
@@ -307,11 +326,11 @@ def test_px4_flies_the_rocket_through_the_installed_node(sim_install, ros_env, t
     listener = Listener('px4_sitl_test_listener')
     listener.subscribe(String, 'events', EVENTS_QOS)
     sim = SimProcess(sim_install, ros_env, params={
-        'config': str(path), 'mode': 'fast', 'seed': 3,
+        'config': str(path), 'mode': 'fast', 'seed': SEED,
         # keep stepping after the landing (fast mode would idle): PX4's clock is the sim's,
         # and its log must run past the touchdown
         'after_landing': 'continue',
-        'mavlink_url': 'tcpin:127.0.0.1:4560',
+        'mavlink_url': f'tcpin:127.0.0.1:{px4.sim_port}',
         'mavlink_launch_channel': LAUNCH_CHANNEL,
         'mavlink_parachute_channel': PARACHUTE_CHANNEL})
     try:
