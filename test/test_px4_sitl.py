@@ -43,6 +43,7 @@ PX4 instance (its own ports and lock) and always stops PX4.
 """
 import json
 import math
+import re
 import subprocess
 import time
 
@@ -68,6 +69,9 @@ MAX_WALL = 360.0            # [s] for one flight
 # [s of PX4's clock] on the pad before the launch (PX4 is ready after about 3 s; its heading
 # needs some 10 s more to settle)
 LAUNCH_AFTER = 15.0
+# [s of PX4's clock] PX4 arms at about 4 s; not armed by this time, it will not be (a failed
+# preflight check), and the flight ends there instead of at MAX_WALL
+ARM_WITHIN = 60.0
 # sensor noise seed of both flights: its accelerometer turn-on biases (-0.06, 0.04, -0.02 m/s^2)
 # are well inside PX4's arming check (High Accelerometer Bias: an EKF bias estimate beyond 0.75
 # EKF2_ABL_LIM = 0.3 m/s^2 plus 3 sigma); seed 3's -0.33 m/s^2 made arming a race against the
@@ -89,8 +93,9 @@ def fly(gcs, px4, landed, max_wall=MAX_WALL, after=0.0):
 
     Arms PX4 as soon as it accepts (retrying every 2 s), launches once it is armed and
     PX4's clock is past LAUNCH_AFTER (its heading has settled by then, as on a real pad),
-    releases the drogue 10 m below PX4's maximum height, until ``landed()`` (or max_wall)
-    and then ``after`` more seconds of PX4's clock (at most 30 s of wall time).
+    releases the drogue 10 m below PX4's maximum height, until ``landed()`` (or max_wall, or
+    PX4 not armed by ARM_WITHIN of its clock: ``seen['preflight']`` then says why) and then
+    ``after`` more seconds of PX4's clock (at most 30 s of wall time).
     """
     t0 = time.monotonic()
     seen = {'armed_at': None, 'launch_sent': None, 'deploy_sent': None, 'arm_attempts': 0}
@@ -98,6 +103,9 @@ def fly(gcs, px4, landed, max_wall=MAX_WALL, after=0.0):
     top = -math.inf
     while time.monotonic() - t0 < max_wall and px4.alive() and not landed():
         now = time.monotonic()
+        if seen['armed_at'] is None and px4_time(gcs) > ARM_WITHIN:
+            seen['preflight'] = sorted(set(re.findall(r'Preflight Fail: [^\n]*', px4.output())))
+            break
         if seen['launch_sent'] is None and now >= next_request:
             gcs.request_altitude(20.0)            # repeated until the flight starts
             next_request = now + 2.0
@@ -291,6 +299,7 @@ def test_px4_flies_the_rocket_through_the_standalone_bridge(sim_install, ros_env
         px4 = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params(), instance=instance)
         assert wait_connected(px4), px4.output()
         seen = fly(gcs, px4, landed=lambda: bridge.poll() is not None)
+        assert seen['armed_at'] is not None, f'PX4 did not arm: {seen}'
         rc = bridge.wait(timeout=30.0)
     finally:
         if bridge.poll() is None:
@@ -337,6 +346,7 @@ def test_px4_flies_the_rocket_through_the_installed_node(sim_install, ros_env, t
         assert wait_connected(px4, timeout=60.0), px4.output() + sim.output
         seen = fly(gcs, px4, landed=lambda: any(e.get('event') == 'landing'
                                                 for e in events(listener)), after=2.0)
+        assert seen['armed_at'] is not None, f'PX4 did not arm: {seen}'
         ev = events(listener)
         assert sim.alive(), sim.output
         assert_stops_cleanly(sim)
