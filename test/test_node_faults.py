@@ -101,13 +101,19 @@ def test_avionics_timer_backup_fires_with_the_barometer_off(sim_install, ros_env
     path.write_text(yaml.safe_dump(data))
     listener = Listener('faults_avionics_listener')
     listener.subscribe(String, 'events', EVENTS_QOS)
+    # on the pad until ~/launch, which the test calls once the avionics has its ground
+    # reference (as the demo's handshake does): a fixed launch_delay raced the avionics'
+    # start-up on a loaded machine ('launch before the ground reference': disarmed)
     sim = SimProcess(sim_install, ros_env, params={'config': path, 'mode': 'realtime',
-                                                   'real_time_factor': 4.0,
-                                                   'launch_delay': 4.0})
+                                                   'real_time_factor': 4.0})
     avionics = SimProcess(sim_install, ros_env, name='avionics',
                           params={'use_sim_time': 'true', 'backup_time': 8.0,
                                   'main_altitude': 300.0})
     try:
+        assert avionics.wait_for_line('ready: ground reference', timeout=60.0), \
+            sim.output + avionics.output
+        response = listener.call_trigger('/sim/launch', timeout=20.0)
+        assert response is not None and response.success, (response, sim.output)
         deploy = listener.wait_for('events', lambda m: '"deploy"' in m.data, timeout=60.0)
         assert deploy is not None, sim.output + avionics.output
         records = {r['event']: r for r in event_records(listener)}
@@ -116,8 +122,9 @@ def test_avionics_timer_backup_fires_with_the_barometer_off(sim_install, ros_env
         assert launch_seen, avionics.output
         assert avionics.wait_for_line("commanding 'drogue'", timeout=5.0).endswith(
             '(timer, no reading)'), avionics.output
-        # launch detected at ~20 m, ~0.3 s after ignition at 4 s: the drogue ~8 s later
-        assert 12.0 <= records['deploy']['t'] <= 13.5, records['deploy']
+        # launch detected at ~20 m, ~0.3 s after ignition: the drogue ~8 s later (met: the
+        # time since ignition)
+        assert 8.0 <= records['deploy']['met'] <= 9.5, records['deploy']
         assert records['deploy']['detail'] == 'drogue'
     finally:
         assert_stops_cleanly(avionics)
