@@ -8,6 +8,7 @@ code and that its processes are gone, parameter values as ``ros2 param get`` pri
 rates ``ros2 topic hz`` measures, messages ``ros2 topic echo`` prints, service answers, and
 the nodes' log lines after ``ros2 topic pub``.
 """
+from concurrent.futures import ThreadPoolExecutor
 import json
 import math
 import os
@@ -133,17 +134,38 @@ def ros2(cli, *args, timeout=60.0):
     return r.returncode, r.stdout + r.stderr
 
 
-def ros2_until(cli, *args, expect, timeout=60.0):
+def ros2_until(cli, *args, expect, timeout=60.0, flags=0):
     """Run ``ros2 ARGS`` until its output matches regex ``expect``; return the output."""
     deadline = time.monotonic() + timeout
     while True:
         code, out = ros2(cli, *args)
-        if re.search(expect, out):
+        if re.search(expect, out, flags):
             return out
         if time.monotonic() > deadline:
             raise AssertionError(f'ros2 {" ".join(map(str, args))} (exit {code}): no '
                                  f'{expect!r} in:\n{out}')
         time.sleep(0.5)
+
+
+def ros2_together(cli, *commands, timeout=60.0):
+    """
+    Run ``ros2_until`` for each ``(args, expect)`` at the same time; return the outputs.
+
+    For commands that do not depend on each other: each is still its own ``ros2`` process
+    (start-up and DDS discovery, 2-4 s here), only not one after the other.
+    """
+    with ThreadPoolExecutor(max_workers=len(commands)) as pool:
+        futures = [pool.submit(ros2_until, cli, *args, expect=expect, timeout=timeout)
+                   for args, expect in commands]
+        return [f.result() for f in futures]
+
+
+def wait_gone(sid, timeout=10.0):
+    """Return the processes of session ``sid`` left after waiting up to ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while _session_processes(sid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return _session_processes(sid)
 
 
 def _rocket(tmp_path, name, thrust_scale=1.0, throttleable=False, cd_s=None):
@@ -160,8 +182,13 @@ def _rocket(tmp_path, name, thrust_scale=1.0, throttleable=False, cd_s=None):
 
 
 def _short_rocket(tmp_path):
-    """Write a short flight (550 m, landing at T+49 s, main at 300 m); return the path."""
-    return _rocket(tmp_path, 'short.yaml', thrust_scale=0.3, cd_s=(0.25, 3.0))
+    """
+    Write a short flight (550 m, main at 300 m, landing at T+37 s); return the path.
+
+    The main has a fifth of its CdS (~20 m/s under it; 3.0 m^2 took 12 s more, and nothing
+    the tests check happens under it).
+    """
+    return _rocket(tmp_path, 'short.yaml', thrust_scale=0.3, cd_s=(0.25, 0.6))
 
 
 def _hz(text):
@@ -199,17 +226,41 @@ def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, backgro
 
     # ros2 topic hz on the sensor topics, all at once, ~6 s each, in simulation time (-s:
     # the rates are per simulated second, whatever real-time factor the machine achieves)
-    def measure_hz(topics):
-        hz = {topic: background('topic', 'hz', '--use-sim-time', topic) for topic in topics}
+    def start_hz(topics):
+        return {topic: background('topic', 'hz', '--use-sim-time', topic) for topic in topics}
+
+    def finish_hz(hz, window):
         for b in hz.values():
             b.wait_for(r'average rate', timeout=60.0)
-        time.sleep(5.0)
+        time.sleep(window)
         for topic, b in hz.items():
             b.interrupt()
             measured[topic] = _hz(b.text)
 
     measured = {}
-    measure_hz([t for t in RATES if t != '/imu/data_raw'])
+    hz = start_hz([t for t in RATES if t != '/imu/data_raw'])
+    # while they listen (25-50 messages a wall second), what does not change the node's state:
+    # ros2 topic echo --once of the IMU, and ros2 param set refused with the reason (four
+    # processes at once)
+    refusals = ((('real_time_factor', '500.0'), r'failed'),
+                (('seed', '5'), r'failed.*read-only|read-only'),
+                (('mode', 'warp'), r"mode 'warp': expected one of"))
+
+    def echo_imu(deadline=time.monotonic() + 60.0):
+        # (again until the node's publisher is discovered: 'does not appear to be published')
+        while True:
+            code, out = ros2(ros2_cli, 'topic', 'echo', '--once', '/imu/data_raw', timeout=60.0)
+            if 'linear_acceleration' in out or time.monotonic() > deadline:
+                return code, out
+            time.sleep(0.5)
+
+    with ThreadPoolExecutor(max_workers=1 + len(refusals)) as pool:
+        echo = pool.submit(echo_imu)
+        refused = list(pool.map(lambda r: ros2_until(ros2_cli, 'param', 'set', '/sim', *r[0],
+                                                     expect=r[1], flags=re.I | re.S),
+                                refusals))
+        code, echoed = echo.result()
+    finish_hz(hz, 5.0)
     # ros2 param set at run time, accepted: a slower clock so that the Python listener of
     # ros2 topic hz keeps up with the 1 kHz IMU on this loaded machine (it is best effort:
     # a listener that falls behind loses messages and measures a lower rate)
@@ -217,15 +268,16 @@ def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, backgro
                      expect='Set parameter successful')
     out = ros2_until(ros2_cli, 'param', 'get', '/sim', 'real_time_factor',
                      expect=r'value is: 0\.1')
-    measure_hz(['/imu/data_raw'])
+    # the first average is over 1 s of simulation (10 wall s at x0.1); the next would come 10
+    # wall seconds later, so no window after it
+    finish_hz(start_hz(['/imu/data_raw']), 0.0)
     for topic, expected in RATES.items():
         # per simulated second: 10 % bounds the listener's losses (a wrong rate is 2x off)
         assert measured[topic] == pytest.approx(expected, rel=0.10), (topic, measured)
 
     # ros2 topic echo --once: REP 145 pad reading (the IMU at rest measures +g upward)
-    code, out = ros2(ros2_cli, 'topic', 'echo', '--once', '/imu/data_raw', timeout=60.0)
-    assert code == 0, out
-    imu = yaml.safe_load(out.split('---')[0])
+    assert code == 0, echoed
+    imu = yaml.safe_load(echoed.split('---')[0])
     acc = imu['linear_acceleration']
     norm = math.sqrt(acc['x'] ** 2 + acc['y'] ** 2 + acc['z'] ** 2)
     # gravity at the pad (9.80 m/s^2 less the centrifugal 0.02); 0.6 = 3 sigma of the
@@ -240,12 +292,8 @@ def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, backgro
     assert imu['header']['frame_id'] == 'imu_link'
     assert imu['header']['stamp']['sec'] < 10_000        # simulation time, not the wall clock
 
-    # ros2 param set at run time, refused with the reason
-    for args, why in ((('real_time_factor', '500.0'), r'failed'),
-                      (('seed', '5'), r'failed.*read-only|read-only'),
-                      (('mode', 'warp'), r"mode 'warp': expected one of")):
-        code, out = ros2(ros2_cli, 'param', 'set', '/sim', *args)
-        assert re.search(why, out, re.I | re.S), (args, out)
+    # the refused parameters: the reason (ros2_until waited for it), never 'successful'
+    for (args, _), out in zip(refusals, refused):
         assert 'successful' not in out, (args, out)
     # (still at 0.1 real time: the 5.5 s burn lasts 55 wall seconds, time for the commands)
 
@@ -258,17 +306,20 @@ def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, backgro
     launch.wait_for(r'event rail_clear at T\+0\.3\d\d s')
 
     # ros2 topic pub of the commands (burning, off the rail): accepted and refused
+    # (four ros2 topic pub processes at once: each command is answered on its own)
     pub = ('topic', 'pub', '--once', '--keep-alive', '1.0')
-    for topic, kind, value, expect in (
-            ('/cmd/throttle', 'std_msgs/msg/Float64', '{data: 0.5}', r'throttle 0\.5 accepted'),
-            ('/cmd/throttle', 'std_msgs/msg/Float64', '{data: 1.5}',
-             r'throttle 1\.5 rejected: expected a fraction'),
-            ('/cmd/deploy', 'std_msgs/msg/String', '{data: drogue}', r"deploy 'drogue' accepted"),
-            ('/cmd/deploy', 'std_msgs/msg/String', '{data: nosuch}', r"deploy 'nosuch' rejected"),
-    ):
-        code, out = ros2(ros2_cli, *pub, topic, kind, value)
-        assert code == 0, out
-        launch.wait_for(expect, timeout=20.0)
+    commands = (
+        ('/cmd/throttle', 'std_msgs/msg/Float64', '{data: 0.5}', r'throttle 0\.5 accepted'),
+        ('/cmd/throttle', 'std_msgs/msg/Float64', '{data: 1.5}',
+         r'throttle 1\.5 rejected: expected a fraction'),
+        ('/cmd/deploy', 'std_msgs/msg/String', '{data: drogue}', r"deploy 'drogue' accepted"),
+        ('/cmd/deploy', 'std_msgs/msg/String', '{data: nosuch}', r"deploy 'nosuch' rejected"),
+    )
+    with ThreadPoolExecutor(max_workers=len(commands)) as pool:
+        outs = list(pool.map(lambda c: ros2(ros2_cli, *pub, *c[:3]), commands))
+    for (code, out), command in zip(outs, commands):
+        assert code == 0, (command, out)
+        launch.wait_for(command[3], timeout=20.0)
     launch.wait_for(r'event deploy \(drogue\) at T\+')
 
     # ~/reset: back on the pad; then no more events come until a launch
@@ -282,8 +333,7 @@ def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, backgro
     # a late subscriber with the documented QoS gets every past event, in order
     echo = background('topic', 'echo', '/events', 'std_msgs/msg/String', '--field', 'data',
                       *EVENTS_QOS_ARGS)
-    echo.wait_for(r'"event": "reset"', timeout=60.0)
-    time.sleep(1.0)
+    echo.wait_for(r'"event": "reset"', timeout=60.0)      # the last one: all are printed
     echo.interrupt()
     records = [json.loads(line) for line in echo.text.splitlines() if line.startswith('{')]
     assert [r['event'] for r in records] == logged
@@ -299,8 +349,7 @@ def test_launch_pad_rates_echo_params_services_commands_events(ros2_cli, backgro
     children = _children(launch.proc.pid)
     assert children
     assert launch.interrupt() == 0, launch.text[-3000:]
-    time.sleep(0.5)
-    assert not _session_processes(launch.proc.pid), launch.text[-3000:]
+    assert not wait_gone(launch.proc.pid), launch.text[-3000:]
 
 
 @pytest.mark.timeout(480)
@@ -317,14 +366,17 @@ def test_launch_with_avionics_in_a_namespace(ros2_cli, background, tmp_path):
     launch.wait_for(r'waiting on the pad for ~/launch')
     launch.wait_for(r'armed on the pad')
     assert 'on command only (recovery:=command' in launch.text
-    for node, name, value in (('/rocket1/avionics', 'main_altitude', r'300\.0'),
-                              ('/rocket1/avionics', 'use_sim_time', 'True'),
-                              ('/rocket1/sim', 'truth_rate', r'20\.0'),
-                              ('/rocket1/sim', 'recovery', 'command'),
-                              ('/rocket1/sim', 'mode', 'fast')):
-        ros2_until(ros2_cli, 'param', 'get', node, name, expect=rf'value is: {value}\b')
-    out = ros2_until(ros2_cli, 'service', 'call', '/rocket1/sim/launch', 'std_srvs/srv/Trigger',
-                     expect='success=')
+    # the parameters (constant: read on the pad or in flight alike) and the launch, as six
+    # ros2 processes at once
+    *_, out = ros2_together(ros2_cli, *((('param', 'get', node, name), rf'value is: {value}\b')
+                                        for node, name, value in (
+                                            ('/rocket1/avionics', 'main_altitude', r'300\.0'),
+                                            ('/rocket1/avionics', 'use_sim_time', 'True'),
+                                            ('/rocket1/sim', 'truth_rate', r'20\.0'),
+                                            ('/rocket1/sim', 'recovery', 'command'),
+                                            ('/rocket1/sim', 'mode', 'fast'))),
+                            (('service', 'call', '/rocket1/sim/launch', 'std_srvs/srv/Trigger'),
+                             'success='))
     assert 'success=True' in out, out
     # the whole flight in fast mode; the sim exits after the landing, and so does the launch
     assert launch.wait(timeout=200.0) == 0, launch.text[-4000:]
@@ -345,8 +397,7 @@ def test_launch_with_a_bad_rocket_fails_and_stops_everything(ros2_cli, backgroun
     assert code != 0, text
     assert 'configuration error' in text and '/nonexistent/rocket.yaml' in text, text
     assert re.search(r'sim-\d+ exited with code 2', text), text
-    time.sleep(0.5)
-    assert not _session_processes(launch.proc.pid), text
+    assert not wait_gone(launch.proc.pid), text
 
 
 FOLLOWER = r"""
