@@ -5,8 +5,9 @@ The installed node (``mavlink_url``) and the standalone ``mavlink_bridge``, at t
 defaults, with ``config/px4_rocket.params``.
 
 PX4 (``test/px4_sitl.py``: a system install, else the kit beside the repository; skipped with
-the reason when neither exists) connects to the simulator on TCP 4560 as it does to Gazebo.
-A ground station on PX4's GCS link (pymavlink, UDP 14550 on loopback) asks for ALTITUDE,
+the reason when neither exists) connects to the simulator on TCP 4560 + its instance number as
+it does to Gazebo (a free instance, so that other PX4 runs on the host do not meet this one).
+A ground station on PX4's GCS link (pymavlink, UDP on loopback) asks for ALTITUDE,
 arms PX4 on the pad (arming needs PX4's preflight checks to pass), launches the rocket with
 MAV_CMD_DO_SET_ACTUATOR (Offboard Actuator Set 1 -> HIL_ACTUATOR_CONTROLS controls[4], the
 bridge's ``launch_channel``) and, when PX4's own altitude estimate has dropped 10 m below
@@ -34,12 +35,15 @@ pyulog) and against ALTITUDE over the GCS link:
 - the launch and the drogue came from PX4's outputs (the bridge's counters / the node's
   log and ``events`` topic), the drogue within 4 s after the true apogee.
 
-Wall time: one flight is 15 s on the pad and a 40 s flight of PX4's clock: 70-110 s of wall
-time on a loaded 2-core machine (timeout 420 s each). One PX4 at a time (fixed ports): the
-tests of this module run one after the other and always stop PX4.
+Wall time: one flight is 15 s on the pad and a 40 s flight of PX4's clock: 40-110 s of wall
+time on a loaded 2-core machine (timeout 420 s each). (A lower test rocket, 296 m instead of
+605 m, saved some 10 s a flight but doubled the nose-direction error near apogee, 3.3-3.9 deg
+against the 5 deg bound: the slow rocket pitches over faster there.) Each test takes a free
+PX4 instance (its own ports and lock) and always stops PX4.
 """
 import json
 import math
+import re
 import subprocess
 import time
 
@@ -65,6 +69,14 @@ MAX_WALL = 360.0            # [s] for one flight
 # [s of PX4's clock] on the pad before the launch (PX4 is ready after about 3 s; its heading
 # needs some 10 s more to settle)
 LAUNCH_AFTER = 15.0
+# [s of PX4's clock] PX4 arms at about 4 s; not armed by this time, it will not be (a failed
+# preflight check), and the flight ends there instead of at MAX_WALL
+ARM_WITHIN = 60.0
+# sensor noise seed of both flights: its accelerometer turn-on biases (-0.06, 0.04, -0.02 m/s^2)
+# are well inside PX4's arming check (High Accelerometer Bias: an EKF bias estimate beyond 0.75
+# EKF2_ABL_LIM = 0.3 m/s^2 plus 3 sigma); seed 3's -0.33 m/s^2 made arming a race against the
+# EKF's bias variance (denied for good once it had shrunk: the flight never started)
+SEED = 6
 EVENTS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -81,8 +93,9 @@ def fly(gcs, px4, landed, max_wall=MAX_WALL, after=0.0):
 
     Arms PX4 as soon as it accepts (retrying every 2 s), launches once it is armed and
     PX4's clock is past LAUNCH_AFTER (its heading has settled by then, as on a real pad),
-    releases the drogue 10 m below PX4's maximum height, until ``landed()`` (or max_wall)
-    and then ``after`` more seconds of PX4's clock (at most 30 s of wall time).
+    releases the drogue 10 m below PX4's maximum height, until ``landed()`` (or max_wall, or
+    PX4 not armed by ARM_WITHIN of its clock: ``seen['preflight']`` then says why) and then
+    ``after`` more seconds of PX4's clock (at most 30 s of wall time).
     """
     t0 = time.monotonic()
     seen = {'armed_at': None, 'launch_sent': None, 'deploy_sent': None, 'arm_attempts': 0}
@@ -90,6 +103,9 @@ def fly(gcs, px4, landed, max_wall=MAX_WALL, after=0.0):
     top = -math.inf
     while time.monotonic() - t0 < max_wall and px4.alive() and not landed():
         now = time.monotonic()
+        if seen['armed_at'] is None and px4_time(gcs) > ARM_WITHIN:
+            seen['preflight'] = sorted(set(re.findall(r'Preflight Fail: [^\n]*', px4.output())))
+            break
         if seen['launch_sent'] is None and now >= next_request:
             gcs.request_altitude(20.0)            # repeated until the flight starts
             next_request = now + 2.0
@@ -232,16 +248,22 @@ def check_commands(seen, ev):
 
 
 @pytest.fixture
-def px4(tmp_path):
+def instance():
+    """Return a PX4 instance number nothing else on this host uses (ports 4560 + N, ...)."""
+    return px4_sitl.free_instance()
+
+
+@pytest.fixture
+def px4(tmp_path, instance):
     """PX4 SITL with config/px4_rocket.params in a fresh work folder; always stopped."""
-    p = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params())
+    p = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params(), instance=instance)
     yield p
     p.stop()
 
 
 @pytest.fixture
-def gcs():
-    g = px4_sitl.Gcs()
+def gcs(instance):
+    g = px4_sitl.Gcs(instance=instance)
     yield g
     g.close()
 
@@ -257,21 +279,27 @@ def wait_connected(px4, timeout=30.0):
 
 @pytest.mark.timeout(420)
 def test_px4_flies_the_rocket_through_the_standalone_bridge(sim_install, ros_env, tmp_path,
-                                                            gcs):
+                                                            instance, gcs):
     out = tmp_path / 'bridge.json'
     err = tmp_path / 'bridge.err'
     bridge = subprocess.Popen(
-        [str(executable(sim_install, 'mavlink_bridge')), '--url', 'tcpin:127.0.0.1:4560',
-         '--speed', '0', '--config', str(ROCKET), '--ignition', 'pad', '--seed', '3',
+        [str(executable(sim_install, 'mavlink_bridge')), '--url',
+         f'tcpin:127.0.0.1:{px4_sitl.SIM_PORT + instance}',
+         '--speed', '0', '--config', str(ROCKET), '--ignition', 'pad', '--seed', str(SEED),
          '--linger', '3', '--json', '--set', f'launch_channel={LAUNCH_CHANNEL}',
          '--set', f'parachute_channel={PARACHUTE_CHANNEL}'],
         env=ros_env, stdout=open(out, 'w'), stderr=open(err, 'w'))
     px4 = None
     try:
-        time.sleep(1.0)                       # the simulator listens before PX4 connects
-        px4 = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params())
+        # the simulator listens before PX4 connects
+        end = time.monotonic() + 30.0
+        while 'waiting for a peer' not in err.read_text() and bridge.poll() is None and \
+                time.monotonic() < end:
+            time.sleep(0.05)
+        px4 = px4_sitl.Px4(tmp_path / 'px4', px4_sitl.read_params(), instance=instance)
         assert wait_connected(px4), px4.output()
         seen = fly(gcs, px4, landed=lambda: bridge.poll() is not None)
+        assert seen['armed_at'] is not None, f'PX4 did not arm: {seen}'
         rc = bridge.wait(timeout=30.0)
     finally:
         if bridge.poll() is None:
@@ -307,17 +335,18 @@ def test_px4_flies_the_rocket_through_the_installed_node(sim_install, ros_env, t
     listener = Listener('px4_sitl_test_listener')
     listener.subscribe(String, 'events', EVENTS_QOS)
     sim = SimProcess(sim_install, ros_env, params={
-        'config': str(path), 'mode': 'fast', 'seed': 3,
+        'config': str(path), 'mode': 'fast', 'seed': SEED,
         # keep stepping after the landing (fast mode would idle): PX4's clock is the sim's,
         # and its log must run past the touchdown
         'after_landing': 'continue',
-        'mavlink_url': 'tcpin:127.0.0.1:4560',
+        'mavlink_url': f'tcpin:127.0.0.1:{px4.sim_port}',
         'mavlink_launch_channel': LAUNCH_CHANNEL,
         'mavlink_parachute_channel': PARACHUTE_CHANNEL})
     try:
         assert wait_connected(px4, timeout=60.0), px4.output() + sim.output
         seen = fly(gcs, px4, landed=lambda: any(e.get('event') == 'landing'
                                                 for e in events(listener)), after=2.0)
+        assert seen['armed_at'] is not None, f'PX4 did not arm: {seen}'
         ev = events(listener)
         assert sim.alive(), sim.output
         assert_stops_cleanly(sim)
