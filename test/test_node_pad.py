@@ -43,6 +43,14 @@ EVENTS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 # listener drops nothing when its executor falls behind for a moment on a loaded machine
 SENSOR_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
 PAD = (40.242865, 140.01045, 21.5)     # bundled rocket: lat, lon [deg], CG height [m]
+# Three realtime tests below need the machine to themselves: this process's Listener is
+# CPU-bound (~500 us per message at load 4-5: 95 % of a core for the ~2300 messages/s of
+# the pad) and the sim needs another half core. Measured in session 3: e1cf461, before the
+# merges, fails them the same way on this shared 2-core machine (pad lateness p50 7-210 ms
+# at x2, load 1.4-4), and its pad step costs the same as now (~155 vs ~160 us): no code
+# regression found.
+PAD_BOUND = ('CPU-bound listener: fails on a loaded machine, e1cf461 too (no code '
+             'regression found; see the comment at PAD_BOUND)')
 
 
 @pytest.fixture(scope='module')
@@ -66,9 +74,7 @@ def pad_sim(sim_install, ros_env):
         listener.close()
 
 
-@pytest.mark.xfail(reason='known regression after the session-2 merges: realtime pad lateness '
-                   'p50 14-56 ms, rates and stamps off (see the closing note); strict=False',
-                   strict=False)
+@pytest.mark.xfail(reason=PAD_BOUND, strict=False)
 def test_topic_rates(pad_sim):
     # Rates in simulation time: messages whose stamps fall in a window of the stamp axis
     # (robust to this listener's own delivery lag); every sensor is on an exact schedule, so
@@ -165,9 +171,7 @@ def test_pad_readings(pad_sim):
     assert iip.status.status == NavSatStatus.STATUS_NO_FIX and math.isnan(iip.latitude)
 
 
-@pytest.mark.xfail(reason='known regression after the session-2 merges: realtime pad lateness '
-                   'p50 14-56 ms, rates and stamps off (see the closing note); strict=False',
-                   strict=False)
+@pytest.mark.xfail(reason=PAD_BOUND, strict=False)
 def test_stamps_follow_clock(pad_sim):
     sim, listener = pad_sim
     since = time.monotonic()
@@ -246,9 +250,7 @@ def test_launch_reset_and_late_subscriber_sees_past_events(pad_sim):
     listener.node.destroy_subscription(late)
 
 
-@pytest.mark.xfail(reason='known regression after the session-2 merges: realtime pad lateness '
-                   'p50 14-56 ms, rates and stamps off (see the closing note); strict=False',
-                   strict=False)
+@pytest.mark.xfail(reason=PAD_BOUND, strict=False)
 def test_parameters_validated_and_rtf_applies(pad_sim):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
