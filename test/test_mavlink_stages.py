@@ -262,7 +262,7 @@ def test_do_set_actuator_carries_out_the_stage_commands_with_acks(tmp_path, capl
         ('booster', 'MAVLink DO_SET_ACTUATOR separate: before burnout of the stage below '
                     '(the config forbids it: before_burnout false)'),
         ('booster', 'MAVLink DO_SET_ACTUATOR ignite: no stage has separated yet (the stack '
-                    'launches with ~/launch)'),
+                    'ignites with the launch command)'),
         ('sustainer', 'MAVLink DO_SET_ACTUATOR separate: every stage has separated already'),
         ('sustainer', 'MAVLink DO_SET_ACTUATOR separate: every stage has separated already'),
         ('sustainer', 'MAVLink DO_SET_ACTUATOR jettison: every mass of sustainer is '
