@@ -54,22 +54,34 @@ def test_unwritable_record_path_is_exit_2_one_line(sim_install, ros_env, tmp_pat
         assert len(errors) == 1 and str(bad) in errors[0], sim.output
 
 
+CAP = 16.0     # [s] the rocket's end_time: counted from the node's start, pad time included
+
+
 def test_end_time_cap_ends_the_flight_in_the_node(sim_install, ros_env, tmp_path):
     rocket = small_rocket_yaml(tmp_path)                   # apogee ~15 s: capped on the way
     data = yaml.safe_load(rocket.read_text())
-    data.setdefault('solver', {})['end_time'] = 6.0
+    data.setdefault('solver', {})['end_time'] = CAP
     rocket.write_text(yaml.safe_dump(data))
     listener = Listener('end_cap_listener')
     listener.subscribe(String, 'events', EVENTS_QOS)
     listener.subscribe(DiagnosticArray, 'diagnostics', 100)
     listener.subscribe(Clock, '/clock', QoSProfile(depth=10,
                                                    reliability=ReliabilityPolicy.BEST_EFFORT))
+    # on the pad until this listener hears /clock, then ~/launch: with a fixed launch_delay
+    # the flight could reach the cap before DDS had matched the /clock subscription (seen:
+    # no /clock message at all); the cap then falls some 5-12 s after ignition (the machine
+    # keeps x1.5-4 of the x4: 4-10 s of wall time on the pad before it), in flight either way
     sim = SimProcess(sim_install, ros_env, params={
         'config': str(rocket), 'mode': 'realtime', 'real_time_factor': 4.0,
-        'launch_delay': 0.5, 'diagnostics_rate': 4.0})
+        'diagnostics_rate': 4.0})
     try:
+        assert listener.wait_for('/clock', timeout=60) is not None, sim.output
+        response = listener.call_trigger('/sim/launch', timeout=20.0)
+        assert response is not None and response.success, (response, sim.output)
         end = listener.wait_for('events', lambda m: '"event": "end"' in m.data, timeout=60)
         assert end is not None, sim.output
+        names = [e['event'] for e in events(listener)]
+        assert 'ignition' in names[:names.index('end')], names        # capped in flight
         record = [e for e in events(listener) if e['event'] == 'end'][0]
         assert record['detail'] == 'end_time cap'
         assert sim.wait_for_line('end_time cap', timeout=10)
@@ -81,12 +93,12 @@ def test_end_time_cap_ends_the_flight_in_the_node(sim_install, ros_env, tmp_path
         assert 'end_time cap' in flight.message
         # the clock stands still at the cap (nothing is stepped or published)
         clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in listener.messages('/clock')]
-        assert clocks and clocks[-1] == pytest.approx(6.0, abs=0.002)   # (cap: flight time)
+        assert clocks and clocks[-1] == pytest.approx(CAP, abs=0.002)   # (cap: flight time)
         time.sleep(1.0)
         later = listener.messages('/clock', since=time.monotonic() - 0.5)
         assert not later
         values = diagnostics_values(diag, 'sim: real-time')
-        assert float(values['flight_time']) == pytest.approx(6.0, abs=0.01)
+        assert float(values['flight_time']) == pytest.approx(CAP, abs=0.01)
         assert listener.call_trigger('/sim/reset').success
         assert listener.wait_for('/clock', since=time.monotonic(), timeout=10) is not None
         assert_stops_cleanly(sim)
