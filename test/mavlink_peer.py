@@ -16,7 +16,8 @@ Modes:
   DENIED), enable, release (expect ACCEPTED), the same release again as a retransmission
   (confirmation 1: ACCEPTED, no second deployment), and an unsupported command. It runs until
   the bridge reports 'landing' (STATUSTEXT) and ``--after-landing`` more sensors arrived.
-  ``--answer-every N`` answers only every N-th HIL_SENSOR (PX4 integrating N samples).
+  ``--answer-every N`` answers only every N-th HIL_SENSOR (PX4 integrating N samples);
+  ``--idle-exit S`` ends it S seconds after the last HIL_SENSOR (the bridge has stopped).
 With ``--prime`` it sends one HIL_ACTUATOR_CONTROLS right after connecting, so the bridge
 can engage lockstep before its first HIL_SENSOR (no free-running start).
 
@@ -143,10 +144,15 @@ def run_lockstep(peer, args):
     after = None
     parachute_done = not args.parachute
     end = time.monotonic() + args.max_wall
+    last = None
     while time.monotonic() < end:
-        msg = peer.recv(1.0)
+        msg = peer.recv(1.0 if args.idle_exit <= 0.0 else min(1.0, args.idle_exit))
+        if args.idle_exit > 0.0 and last is not None and \
+                time.monotonic() - last > args.idle_exit:
+            break                     # the bridge has stopped: nothing more will come
         if msg is None or msg.get_type() != 'HIL_SENSOR':
             continue
+        last = time.monotonic()
         n += 1
         if args.probe_every and n % args.probe_every == 0:
             # hold the answer back: a lockstep bridge must not send the next sample now
@@ -346,6 +352,9 @@ def main(argv=None):
     ap.add_argument('--after-landing', type=int, default=50)
     ap.add_argument('--command-after', action='store_true')
     ap.add_argument('--max-wall', type=float, default=60.0)
+    ap.add_argument('--idle-exit', type=float, default=0.0,
+                    help='lockstep: end once no HIL_SENSOR came for this many seconds (after '
+                         'the first; 0 = never)')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--linger', type=float, default=0.0, help='hil: listen on after the deploy')
     ap.add_argument('--resume', type=int, default=0,

@@ -82,9 +82,11 @@ def test_adapt_learns_a_peer_answering_every_third_hil_sensor(tmp_path):
     bridge = MavlinkBridge(f'tcpin:127.0.0.1:{port}', sim,
                            BridgeParams(lockstep_timeout=0.2), log)
     assert bridge.params.on_timeout == 'adapt'
+    # (the bridge sends 1250 HIL_SENSORs in its 5 s: the peer ends 2 s after the last one,
+    # not at --sensors 1500 nor at its 40 s cap, as it did)
     peer = PeerProcess(tmp_path, '--url', f'tcp:127.0.0.1:{port}', '--mode', 'lockstep',
                        '--answer-every', '3', '--sensors', '1500', '--prime',
-                       '--max-wall', '40')
+                       '--max-wall', '40', '--idle-exit', '2')
     try:
         assert bridge.wait_for_peer(timeout=20.0)
         reason = bridge.run(duration=5.0, stop=deadline(40.0))
